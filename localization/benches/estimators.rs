@@ -1,6 +1,6 @@
 //! Criterion benches of one MRL estimator step (predict + update): the EKF
-//! on a fix, the particle filter with 1000 particles on a fix, and the range
-//! EKF on three ranges.
+//! on a fix, the particle filter with 1000 and 5000 particles on a fix, and
+//! the range EKF on three ranges.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use localization::ekf::{Ekf, EkfConfig};
@@ -95,6 +95,14 @@ fn estimators(c: &mut Criterion) {
     let pf = ParticleFilter::new(ParticleFilterConfig::default(), &initial(), 3);
     if let Ok(pf) = pf {
         bench_fix_step(c, "pf_1000_step_predict_update_fix", Box::new(pf));
+    }
+    // 5000 particles: five chunks, the particle loops on rayon's pool.
+    let config = ParticleFilterConfig {
+        particles: 5000,
+        ..Default::default()
+    };
+    if let Ok(pf) = ParticleFilter::new(config, &initial(), 3) {
+        bench_fix_step(c, "pf_5000_step_predict_update_fix", Box::new(pf));
     }
     if let Ok(mut rekf) = RangeEkf::new(RangeEkfConfig::default(), &initial()) {
         let sets = range_sets();

@@ -6,6 +6,7 @@ use nalgebra::{Matrix3, Vector3};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, StandardNormal};
+use rayon::prelude::*;
 use serde::Deserialize;
 
 use crate::LocalizationError;
@@ -21,6 +22,13 @@ use crate::estimator::{
 /// linear domain) say nothing. Fixed rather than tied to the NIS gate, so it
 /// also applies with the gate open.
 pub const DEGENERACY_PROBABILITY: f64 = 1.0 - 1e-9;
+
+/// Particles per work unit of an update. The particle loops run chunk by
+/// chunk (in parallel on rayon's pool when there is more than one chunk),
+/// each chunk with its own random stream seeded from the filter's stream and
+/// its partial sums combined in chunk order, so the result does not depend on
+/// the number of threads.
+pub const CHUNK: usize = 1024;
 
 /// How Alg. 4 fills the particle set after resampling.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
@@ -105,12 +113,22 @@ pub struct ParticleFilter {
     /// ([`DEGENERACY_PROBABILITY`]).
     degeneracy: ChiSquareGate,
     rng: Xoshiro256PlusPlus,
-    /// Particle positions `x^[m]`.
+    /// Particle positions `x^[m]`, less [`Self::offset`].
     particles: Vec<Vector3<f64>>,
+    /// The shift `Σ u_t δt` of the predictions since the particles were last
+    /// written: prediction moves every particle by the same `g`, so it is
+    /// applied once here and folded into the particles by the next update.
+    offset: Vector3<f64>,
     /// Resampling output, swapped with `particles`.
     scratch: Vec<Vector3<f64>>,
     /// Log-weights, then weights.
     weights: Vec<f64>,
+    /// Cumulative weights (systematic resampling).
+    cumulative: Vec<f64>,
+    /// Standard normal draws of the refill, three per particle.
+    normals: Vec<f64>,
+    /// Per-chunk random seeds and partial sums of an update.
+    chunks: Vec<ChunkPartial>,
     /// Accepted ranges of the current update: index and variance.
     accepted_ranges: Vec<(usize, f64)>,
     /// Mean and covariance of the particle cloud.
@@ -147,8 +165,12 @@ impl ParticleFilter {
             config,
             rng: Xoshiro256PlusPlus::seed_from_u64(seed),
             particles: vec![Vector3::zeros(); m],
+            offset: Vector3::zeros(),
             scratch: vec![Vector3::zeros(); m],
             weights: vec![0.0; m],
+            cumulative: vec![0.0; m],
+            normals: vec![0.0; 3 * m],
+            chunks: vec![ChunkPartial::default(); m.div_ceil(CHUNK)],
             accepted_ranges: Vec::with_capacity(8),
             cloud_mean: Vector3::zeros(),
             cloud_cov: Matrix3::zeros(),
@@ -167,8 +189,19 @@ impl ParticleFilter {
 
     /// The particle positions (for plots; the belief also has the pending
     /// process noise, see the type's doc).
-    pub fn particles(&self) -> &[Vector3<f64>] {
-        &self.particles
+    pub fn particles(&self) -> impl ExactSizeIterator<Item = Vector3<f64>> + '_ {
+        self.particles.iter().map(|x| x + self.offset)
+    }
+
+    /// Writes the pending prediction shift into the particles.
+    fn fold_offset(&mut self) {
+        if self.offset != Vector3::zeros() {
+            let o = self.offset;
+            for x in &mut self.particles {
+                *x += o;
+            }
+            self.offset = Vector3::zeros();
+        }
     }
 
     /// Draws every particle from `N(mean, cov)`.
@@ -177,6 +210,7 @@ impl ParticleFilter {
         for x in &mut self.particles {
             *x = mean + l * standard_normal3(&mut self.rng);
         }
+        self.offset = Vector3::zeros();
     }
 
     /// Recomputes the cached cloud mean and covariance (`1/(M-1)`).
@@ -188,7 +222,7 @@ impl ParticleFilter {
             let d = x - mean;
             cov += d * d.transpose();
         }
-        self.cloud_mean = mean;
+        self.cloud_mean = mean + self.offset;
         self.cloud_cov = symmetrize3(&(cov / (m - 1.0)));
     }
 
@@ -201,13 +235,39 @@ impl ParticleFilter {
     /// exponentials) and returns their effective sample size `(Σw)²/Σw²` and
     /// the largest log-weight.
     fn exponentiate_weights(&mut self) -> (f64, f64) {
-        let max_lw = self.weights.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let (mut sum, mut sum_sq) = (0.0, 0.0);
-        for w in &mut self.weights {
-            *w = (*w - max_lw).exp();
-            sum += *w;
-            sum_sq += *w * *w;
+        let max_lw = if self.weights.len() > CHUNK {
+            self.weights
+                .par_chunks(CHUNK)
+                .map(|c| c.iter().copied().fold(f64::NEG_INFINITY, f64::max))
+                .reduce(|| f64::NEG_INFINITY, f64::max)
+        } else {
+            self.weights.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+        };
+        let exp_chunk = |(w, part): (&mut [f64], &mut ChunkPartial)| {
+            let (mut sum, mut sum_sq) = (0.0, 0.0);
+            for w in w {
+                *w = (*w - max_lw).exp();
+                sum += *w;
+                sum_sq += *w * *w;
+            }
+            part.sum = sum;
+            part.sum_sq = sum_sq;
+        };
+        if self.weights.len() > CHUNK {
+            self.weights
+                .par_chunks_mut(CHUNK)
+                .zip(self.chunks.par_iter_mut())
+                .for_each(exp_chunk);
+        } else {
+            self.weights
+                .chunks_mut(CHUNK)
+                .zip(self.chunks.iter_mut())
+                .for_each(exp_chunk);
         }
+        let (sum, sum_sq) = self
+            .chunks
+            .iter()
+            .fold((0.0, 0.0), |(s, q), c| (s + c.sum, q + c.sum_sq));
         (sum * sum / sum_sq, max_lw)
     }
 
@@ -231,6 +291,142 @@ impl ParticleFilter {
             target += step;
         }
         std::mem::swap(&mut self.particles, &mut self.scratch);
+    }
+
+    /// Systematic resampling (Alg. 4 steps 10-13) fused with the optimal
+    /// proposal refill of [`Refill::OptimalProposal`] and the cloud statistics:
+    /// output particle `k` is drawn from `N(x̄^[i] + K'(z - x̄^[i]), R'_t)`
+    /// where `i` is the source of the `k`-th systematic pointer `(u + k) Σw/M`
+    /// into the cumulative weights and `x̄^[i]` includes the pending
+    /// prediction shift. Runs in [`CHUNK`]s of output particles.
+    fn resample_into_optimal_proposal(
+        &mut self,
+        z: &Vector3<f64>,
+        k_prime: &Matrix3<f64>,
+        l_prime: &Matrix3<f64>,
+    ) {
+        let m = self.particles.len();
+        // Cumulative weights: chunk offsets from the chunk sums, then each
+        // chunk's running sum (the same additions whatever the thread count).
+        let mut offset = 0.0;
+        for c in &mut self.chunks {
+            c.start = offset;
+            offset += c.sum;
+        }
+        let total = offset;
+        let prefix = |(cum, (w, part)): (&mut [f64], (&[f64], &ChunkPartial))| {
+            let mut acc = part.start;
+            for (c, w) in cum.iter_mut().zip(w) {
+                acc += w;
+                *c = acc;
+            }
+        };
+        if m > CHUNK {
+            self.cumulative
+                .par_chunks_mut(CHUNK)
+                .zip(self.weights.par_chunks(CHUNK).zip(self.chunks.par_iter()))
+                .for_each(prefix);
+        } else {
+            self.cumulative
+                .chunks_mut(CHUNK)
+                .zip(self.weights.chunks(CHUNK).zip(self.chunks.iter()))
+                .for_each(prefix);
+        }
+        let step = total / m as f64;
+        let u = self.rng.random::<f64>();
+        for c in &mut self.chunks {
+            c.seed = self.rng.random::<u64>();
+        }
+        // x' = (I - K') (x + o) + K' z + L' n = A x + c + L' n.
+        let a = Matrix3::identity() - k_prime;
+        let c = a * self.offset + k_prime * z;
+        let (particles, cumulative) = (&self.particles, &self.cumulative);
+        let l = l_prime;
+        let (l00, l01, l02, l10, l11, l12, l20, l21, l22) = (
+            l[(0, 0)],
+            l[(0, 1)],
+            l[(0, 2)],
+            l[(1, 0)],
+            l[(1, 1)],
+            l[(1, 2)],
+            l[(2, 0)],
+            l[(2, 1)],
+            l[(2, 2)],
+        );
+        type Work<'a> = (
+            usize,
+            ((&'a mut [Vector3<f64>], &'a mut [f64]), &'a mut ChunkPartial),
+        );
+        let refill = |(chunk_index, ((out, normals), part)): Work<'_>| {
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(part.seed);
+            // The chunk's standard normals first, in one tight loop.
+            for v in normals.iter_mut() {
+                *v = StandardNormal.sample(&mut rng);
+            }
+            let k0 = chunk_index * CHUNK;
+            // The first source whose cumulative weight reaches the target.
+            let mut i = cumulative
+                .partition_point(|&w| w < (u + k0 as f64) * step)
+                .min(m - 1);
+            let mut source = a * particles[i] + c;
+            let mut next_cumulative = cumulative[i];
+            let (mut s1, mut s2) = ([0.0f64; 3], [0.0f64; 6]);
+            for (j, (slot, n)) in out.iter_mut().zip(normals.chunks_exact(3)).enumerate() {
+                let target = (u + (k0 + j) as f64) * step;
+                if target > next_cumulative && i + 1 < m {
+                    while target > cumulative[i] && i + 1 < m {
+                        i += 1;
+                    }
+                    next_cumulative = cumulative[i];
+                    source = a * particles[i] + c;
+                }
+                let (n0, n1, n2) = (n[0], n[1], n[2]);
+                let x0 = source.x + l00 * n0 + l01 * n1 + l02 * n2;
+                let x1 = source.y + l10 * n0 + l11 * n1 + l12 * n2;
+                let x2 = source.z + l20 * n0 + l21 * n1 + l22 * n2;
+                *slot = Vector3::new(x0, x1, x2);
+                // Statistics about the fix z (close to the cloud: no cancellation).
+                let (d0, d1, d2) = (x0 - z.x, x1 - z.y, x2 - z.z);
+                s1[0] += d0;
+                s1[1] += d1;
+                s1[2] += d2;
+                s2[0] += d0 * d0;
+                s2[1] += d0 * d1;
+                s2[2] += d0 * d2;
+                s2[3] += d1 * d1;
+                s2[4] += d1 * d2;
+                s2[5] += d2 * d2;
+            }
+            part.s1 = Vector3::from(s1);
+            part.s2 = Matrix3::new(s2[0], s2[1], s2[2], s2[1], s2[3], s2[4], s2[2], s2[4], s2[5]);
+        };
+        if m > CHUNK {
+            self.scratch
+                .par_chunks_mut(CHUNK)
+                .zip(self.normals.par_chunks_mut(3 * CHUNK))
+                .zip(self.chunks.par_iter_mut())
+                .enumerate()
+                .for_each(refill);
+        } else {
+            self.scratch
+                .chunks_mut(CHUNK)
+                .zip(self.normals.chunks_mut(3 * CHUNK))
+                .zip(self.chunks.iter_mut())
+                .enumerate()
+                .for_each(refill);
+        }
+        std::mem::swap(&mut self.particles, &mut self.scratch);
+        self.offset = Vector3::zeros();
+        let (s1, s2) = self
+            .chunks
+            .iter()
+            .fold((Vector3::zeros(), Matrix3::zeros()), |(s1, s2), p| {
+                (s1 + p.s1, s2 + p.s2)
+            });
+        let mf = m as f64;
+        let mean_d = s1 / mf;
+        self.cloud_mean = z + mean_d;
+        self.cloud_cov = symmetrize3(&((s2 - s1 * mean_d.transpose()) / (mf - 1.0)));
     }
 
     /// Empty report with the particle filter's fields.
@@ -269,9 +465,7 @@ impl PositionEstimator for ParticleFilter {
     fn predict(&mut self, u_velocity: &Vector3<f64>, dt_s: f64) -> Result<(), LocalizationError> {
         check_predict_input(u_velocity, dt_s)?;
         let shift = u_velocity * dt_s;
-        for x in &mut self.particles {
-            *x += shift;
-        }
+        self.offset += shift; // applied lazily: the same shift for every particle
         self.cloud_mean += shift;
         self.pending_r += self.config.process.r_position(dt_s);
         self.velocity = *u_velocity;
@@ -306,9 +500,18 @@ impl PositionEstimator for ParticleFilter {
         let r_q_inv = r * q_prime_inv; // K' = R Q'^{-1}
         let r_prime = symmetrize3(&(r - r_q_inv * r)); // step 2
 
+        // Step 7 in the log domain, with the pending shift: d = z - (x + o).
+        let z_rel = z - self.offset;
+        let w = &q_prime_inv;
+        let (w00, w01, w02, w11, w12, w22) =
+            (w[(0, 0)], w[(0, 1)], w[(0, 2)], w[(1, 1)], w[(1, 2)], w[(2, 2)]);
         for (lw, x) in self.weights.iter_mut().zip(&self.particles) {
-            let d = z - x;
-            *lw = -0.5 * d.dot(&(q_prime_inv * d)); // step 7, log domain
+            let (dx, dy, dz) = (z_rel.x - x.x, z_rel.y - x.y, z_rel.z - x.z);
+            let quad = w00 * dx * dx
+                + w11 * dy * dy
+                + w22 * dz * dz
+                + 2.0 * (w01 * dx * dy + w02 * dx * dz + w12 * dy * dz);
+            *lw = -0.5 * quad;
         }
         let (ess, max_lw) = self.exponentiate_weights();
         self.pending_r = Matrix3::zeros();
@@ -322,15 +525,12 @@ impl PositionEstimator for ParticleFilter {
             return Ok(report);
         }
 
-        self.resample_systematic();
         let l_prime = psd_factor(&r_prime);
         match self.config.refill {
-            Refill::OptimalProposal => {
-                for x in &mut self.particles {
-                    *x += r_q_inv * (z - *x) + l_prime * standard_normal3(&mut self.rng);
-                }
-            }
+            Refill::OptimalProposal => self.resample_into_optimal_proposal(z, &r_q_inv, &l_prime),
             Refill::ThesisMean => {
+                self.fold_offset();
+                self.resample_systematic();
                 let m = self.particles.len() as f64;
                 let mean = self.particles.iter().sum::<Vector3<f64>>() / m; // step 14
                 // Resampled copies are adjacent; keep the first of each run.
@@ -342,9 +542,9 @@ impl PositionEstimator for ParticleFilter {
                     }
                     previous = Some(original);
                 }
+                self.refresh_cloud_stats();
             }
         }
-        self.refresh_cloud_stats();
         Ok(report)
     }
 
@@ -409,9 +609,11 @@ impl PositionEstimator for ParticleFilter {
         }
 
         let l_r = psd_factor(&self.pending_r);
+        let o = self.offset;
         for x in &mut self.particles {
-            *x += l_r * standard_normal3(&mut self.rng);
+            *x += o + l_r * standard_normal3(&mut self.rng);
         }
+        self.offset = Vector3::zeros();
         self.pending_r = Matrix3::zeros();
         let mut best = (f64::NEG_INFINITY, 0);
         for (k, (lw, x)) in self.weights.iter_mut().zip(&self.particles).enumerate() {
@@ -447,6 +649,20 @@ impl PositionEstimator for ParticleFilter {
             velocity_cov: self.velocity_cov,
         }
     }
+}
+
+/// One chunk's share of an update: its random seed and partial sums.
+#[derive(Debug, Clone, Copy, Default)]
+struct ChunkPartial {
+    seed: u64,
+    /// Σw and Σw² of the chunk's weights.
+    sum: f64,
+    sum_sq: f64,
+    /// Cumulative weight before the chunk.
+    start: f64,
+    /// Σd and Σd dᵀ of the chunk's new particles about the fix.
+    s1: Vector3<f64>,
+    s2: Matrix3<f64>,
 }
 
 /// The weights are degenerate when even the best particle's squared
@@ -565,10 +781,10 @@ mod tests {
         };
         let mut pf = ParticleFilter::new(config, &start(), 5).unwrap();
         pf.predict(&Vector3::zeros(), 0.01).unwrap();
-        let before: Vec<_> = pf.particles().to_vec();
+        let before: Vec<_> = pf.particles().collect();
         pf.update_fix(&Vector3::new(0.05, 0.0, 1.5), &(Matrix3::identity() * 0.01))
             .unwrap();
-        let after = pf.particles();
+        let after: Vec<_> = pf.particles().collect();
         assert_eq!(after.len(), 1000);
         let survivors = after.iter().filter(|x| before.contains(x)).count();
         assert!(
@@ -608,5 +824,78 @@ mod tests {
         assert_eq!(pf.accepted_ranges.capacity(), cap);
         let err = (pf.estimate().position - truth).norm();
         assert!(err < 0.03, "error {err} m after 20 range updates");
+    }
+
+    /// Runs 30 predict + fix steps and returns the estimate.
+    fn run_chunked(threads: usize, particles: usize) -> Estimate {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let config = ParticleFilterConfig {
+                particles,
+                ..Default::default()
+            };
+            let mut pf = ParticleFilter::new(config, &start(), 21).unwrap();
+            let q = Matrix3::new(0.01, 0.002, 0.0, 0.002, 0.012, 0.0, 0.0, 0.0, 0.003);
+            for k in 0..30 {
+                pf.predict(&Vector3::new(0.1, -0.05, 0.0), 0.01).unwrap();
+                let z = Vector3::new(0.001 * k as f64, -0.0005 * k as f64, 1.5 + 0.01 * (k % 3) as f64);
+                pf.update_fix(&z, &q).unwrap();
+            }
+            pf.estimate()
+        })
+    }
+
+    #[test]
+    fn chunked_update_does_not_depend_on_the_thread_count() {
+        // 3.5 chunks: parallel passes, a partial last chunk.
+        let one = run_chunked(1, 3 * CHUNK + CHUNK / 2);
+        let two = run_chunked(2, 3 * CHUNK + CHUNK / 2);
+        let three = run_chunked(3, 3 * CHUNK + CHUNK / 2);
+        assert_eq!(one, two);
+        assert_eq!(one, three);
+    }
+
+    #[test]
+    fn many_particles_carry_the_exact_linear_gaussian_posterior() {
+        // One fix on the Gaussian prior N(m, P): the optimal proposal makes the
+        // cloud a sample of the Kalman posterior, so its mean and covariance
+        // match within the Monte Carlo error of 8000 particles.
+        let config = ParticleFilterConfig {
+            particles: 8000,
+            ..Default::default()
+        };
+        let mut pf = ParticleFilter::new(config, &start(), 33).unwrap();
+        let u = Vector3::new(0.2, 0.0, -0.1);
+        pf.predict(&u, 0.01).unwrap();
+        let prior = pf.estimate();
+        let q = Matrix3::new(0.02, 0.004, 0.0, 0.004, 0.015, 0.0, 0.0, 0.0, 0.005);
+        let z = Vector3::new(0.08, -0.05, 1.45);
+        pf.update_fix(&z, &q).unwrap();
+        let post = pf.estimate();
+        let p = prior.position_cov;
+        let k = p * (p + q).try_inverse().unwrap();
+        let mean = prior.position + k * (z - prior.position);
+        let cov = (Matrix3::identity() - k) * p;
+        for a in 0..3 {
+            let sd = cov[(a, a)].sqrt();
+            let tol = 4.0 * sd / (8000f64).sqrt();
+            assert!(
+                (post.position[a] - mean[a]).abs() < tol,
+                "axis {a}: mean {} vs Kalman {} (tolerance {tol})",
+                post.position[a],
+                mean[a]
+            );
+            let rel = (post.position_cov[(a, a)] - cov[(a, a)]).abs() / cov[(a, a)];
+            assert!(
+                rel < 0.08,
+                "axis {a}: variance {} vs Kalman {}",
+                post.position_cov[(a, a)],
+                cov[(a, a)]
+            );
+        }
+        assert_eq!(pf.particles().len(), 8000);
     }
 }

@@ -446,9 +446,9 @@ impl MrlNode {
     }
 
     /// The particle filter's particles, if it runs (for plots).
-    pub fn particles(&self) -> Option<&[Vector3<f64>]> {
+    pub fn particles(&self) -> Option<Vec<Vector3<f64>>> {
         self.estimators.iter().find_map(|e| match e {
-            AnyEstimator::Pf(pf) => Some(pf.particles()),
+            AnyEstimator::Pf(pf) => Some(pf.particles().collect()),
             _ => None,
         })
     }

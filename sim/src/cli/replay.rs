@@ -10,11 +10,12 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use recordings::{McapReader, Records};
+use recordings::{McapReader, Recording, Records};
 
 use super::{CliError, bad_input, failed};
+use crate::SimError;
 use crate::metrics::{MetricsConfig, RunInfo};
-use crate::mrl::{EstimatorKind, MrlNode};
+use crate::mrl::{EstimatorKind, MrlConfig, MrlNode};
 use crate::record::{RecordedMetrics, RunSettings, beliefs_fnv1a, node_input, recorded_end_s};
 use crate::rng::{ids, stream_seed};
 
@@ -93,33 +94,18 @@ pub fn run(args: &ReplayArgs) -> Result<(), CliError> {
         config.process.sigma_r = [s; 6];
     }
     let same_settings = config == recorded;
-    let mut node = MrlNode::new(config.clone()).map_err(bad_input)?;
     let read_s = started.elapsed().as_secs_f64();
 
     let replay_started = Instant::now();
-    let mut metrics = RecordedMetrics::new(&recording, MetricsConfig::for_node(&config));
-    let mut differing = 0usize;
-    let mut first_difference: Option<i64> = None;
-    for frame in &recording.mrl_inputs {
-        for input in &frame.inputs {
-            node.apply(&node_input(input)).map_err(|e| {
-                failed(anyhow::anyhow!(
-                    "{name}: step {} at t = {} ns: {e}",
-                    frame.step,
-                    frame.t_ns
-                ))
-            })?;
+    let replayed = replay(&recording, &config, same_settings).map_err(|e| match e {
+        ReplayError::Node { step, t_ns, error } => {
+            failed(anyhow::anyhow!("{name}: step {step} at t = {t_ns} ns: {error}"))
         }
-        let u_t = nalgebra::Vector3::from(frame.u_t_mps);
-        let out = node.step(frame.t_ns, u_t);
-        if same_settings && beliefs_fnv1a(out) != frame.beliefs_fnv1a {
-            differing += 1;
-            first_difference.get_or_insert(frame.t_ns);
-        }
-        metrics
-            .observe(out, Some(frame))
-            .map_err(|e| bad_input(anyhow::anyhow!("{name}: {e}")))?;
-    }
+        ReplayError::Metrics(e) => bad_input(anyhow::anyhow!("{name}: {e}")),
+        ReplayError::Config(e) => bad_input(e),
+    })?;
+    let (metrics, differing, first_difference) =
+        (replayed.metrics, replayed.differing, replayed.first_difference_ns);
     let replay_s = replay_started.elapsed().as_secs_f64();
     let wall_s = started.elapsed().as_secs_f64();
     let summary = metrics.summary(&RunInfo {
@@ -179,4 +165,69 @@ pub fn run(args: &ReplayArgs) -> Result<(), CliError> {
         )));
     }
     Ok(())
+}
+
+/// What [`replay`] gives back.
+pub struct Replayed<'a> {
+    /// The metrics of the replayed steps against the recorded truth.
+    pub metrics: RecordedMetrics<'a>,
+    /// Steps whose beliefs differ from the recorded fingerprints (0 unless compared).
+    pub differing: usize,
+    /// Time of the first differing step, ns.
+    pub first_difference_ns: Option<i64>,
+}
+
+/// Why [`replay`] stopped.
+#[derive(Debug)]
+pub enum ReplayError {
+    /// The configuration does not make an MRL node.
+    Config(SimError),
+    /// The node refused a recorded input.
+    Node {
+        /// Recorded step.
+        step: u64,
+        /// Its time, ns.
+        t_ns: i64,
+        /// The node's error.
+        error: SimError,
+    },
+    /// The recording's truth does not cover a step.
+    Metrics(recordings::RecordingError),
+}
+
+/// Re-runs an MRL node with `config` on `recording`'s input stream (its `mrl_inputs` and
+/// `truth` must have been read) and scores every step against the recorded truth; with
+/// `compare`, checks each step's beliefs against the recorded fingerprints (meaningful only
+/// with the run's own settings). No physics, no sensors: this is all `mrl replay` times.
+pub fn replay<'a>(
+    recording: &'a Recording,
+    config: &MrlConfig,
+    compare: bool,
+) -> Result<Replayed<'a>, ReplayError> {
+    let mut node = MrlNode::new(config.clone()).map_err(ReplayError::Config)?;
+    let mut metrics = RecordedMetrics::new(recording, MetricsConfig::for_node(config));
+    let mut differing = 0usize;
+    let mut first_difference_ns: Option<i64> = None;
+    for frame in &recording.mrl_inputs {
+        for input in &frame.inputs {
+            node.apply(&node_input(input))
+                .map_err(|error| ReplayError::Node {
+                    step: frame.step,
+                    t_ns: frame.t_ns,
+                    error,
+                })?;
+        }
+        let u_t = nalgebra::Vector3::from(frame.u_t_mps);
+        let out = node.step(frame.t_ns, u_t);
+        if compare && beliefs_fnv1a(out) != frame.beliefs_fnv1a {
+            differing += 1;
+            first_difference_ns.get_or_insert(frame.t_ns);
+        }
+        metrics.observe(out, Some(frame)).map_err(ReplayError::Metrics)?;
+    }
+    Ok(Replayed {
+        metrics,
+        differing,
+        first_difference_ns,
+    })
 }

@@ -1,0 +1,101 @@
+//! Criterion bench of `mrl replay` against the run it replays (issue: replay with 5000
+//! particles at least 10x faster than the original run).
+//!
+//! Setup (untimed): rt_circle's whole 70 s run recorded to MCAP and `.rrd` as `mrl run` does,
+//! and the MCAP read back. Rows (each one whole run or replay per iteration, 10 samples):
+//! - `run_recorded`: the original run, physics + sensors + MRL (PF with 1000 particles) +
+//!   recording to both files, as `mrl run` times it;
+//! - `read`: reading the MCAP's truth, MRL inputs and events (`McapReader::open_only`, as
+//!   `mrl replay` does);
+//! - `replay_own_settings`: the three estimators with the run's settings over the recorded
+//!   input stream, scored against the recorded truth, compared bit for bit;
+//! - `replay_pf_5000` / `replay_all_pf_5000`: the particle filter alone / all three
+//!   estimators with 5000 particles (`--particles 5000 [--estimator pf]`).
+//! The speed-ups are `run_recorded` over a replay row (and over `read` + the row, for the
+//! whole `mrl replay` command).
+#![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
+
+use std::hint::black_box;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use recordings::{McapConfig, McapReader, Records, RerunOutput};
+use sim::Simulation;
+use sim::cli::replay::replay;
+use sim::mrl::EstimatorKind;
+use sim::record::{RecordOptions, RunRecorder, RunSettings, run_header};
+use worlds::World;
+
+/// The whole recorded run of `world` into `dir`, as `mrl run` does it; its wall time.
+fn recorded_run(world: &World, toml: &str, dir: &Path) -> Duration {
+    let mut sim = Simulation::with_mrl_input_log(world, true).unwrap();
+    let steps = (world.settings.duration_s / sim.dt_s()).round() as u64;
+    let started = Instant::now();
+    let settings = RunSettings::new(
+        "rt_circle.toml",
+        toml,
+        world,
+        sim.mrl.as_ref().map(|n| n.config()),
+    );
+    let header = run_header(&sim, settings.to_json());
+    let options = RecordOptions {
+        mcap_path: Some(dir.join("run.mcap")),
+        rerun: Some(RerunOutput::File(dir.join("run.rrd"))),
+        mcap: McapConfig::default(),
+    };
+    let mut recorder = RunRecorder::start(&mut sim, header, &options).unwrap();
+    for _ in 0..steps {
+        sim.step().unwrap();
+        recorder.record(&mut sim).unwrap();
+    }
+    black_box(recorder.finish("run finished").unwrap());
+    started.elapsed()
+}
+
+fn bench(c: &mut Criterion) {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../worlds/rt_circle.toml");
+    let toml = std::fs::read_to_string(&path).unwrap();
+    let world = World::from_str(&toml, "rt_circle.toml").unwrap();
+    let dir = std::env::temp_dir().join(format!("mrl-bench-replay-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    recorded_run(&world, &toml, &dir);
+    let mcap = dir.join("run.mcap");
+    let kinds = [Records::Truth, Records::MrlInputs, Records::Events];
+    let recording = McapReader::open_only(&mcap, &kinds).unwrap();
+    let own = RunSettings::from_header(&recording.header)
+        .unwrap()
+        .mrl_config()
+        .unwrap();
+    let mut all_5000 = own.clone();
+    all_5000.particles = 5000;
+    let mut pf_5000 = all_5000.clone();
+    pf_5000.estimators = vec![EstimatorKind::Pf];
+    pf_5000.active = EstimatorKind::Pf;
+
+    let mut g = c.benchmark_group("replay");
+    g.sample_size(10);
+    g.bench_function("run_recorded", |b| {
+        b.iter_custom(|iters| (0..iters).map(|_| recorded_run(&world, &toml, &dir)).sum())
+    });
+    g.bench_function("read", |b| {
+        b.iter(|| black_box(McapReader::open_only(&mcap, &kinds).unwrap().mrl_inputs.len()))
+    });
+    g.bench_function("replay_own_settings", |b| {
+        b.iter(|| {
+            let r = replay(&recording, &own, true).unwrap();
+            assert_eq!(r.differing, 0, "the replay no longer reproduces the run");
+            black_box(r.differing)
+        })
+    });
+    for (name, config) in [("replay_pf_5000", &pf_5000), ("replay_all_pf_5000", &all_5000)] {
+        g.bench_function(name, |b| {
+            b.iter(|| black_box(replay(&recording, config, false).unwrap().differing))
+        });
+    }
+    g.finish();
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

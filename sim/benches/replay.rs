@@ -11,6 +11,7 @@
 //!   input stream, scored against the recorded truth, compared bit for bit;
 //! - `replay_pf_5000` / `replay_all_pf_5000`: the particle filter alone / all three
 //!   estimators with 5000 particles (`--particles 5000 [--estimator pf]`).
+//!
 //! The speed-ups are `run_recorded` over a replay row (and over `read` + the row, for the
 //! whole `mrl replay` command).
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]

@@ -15,6 +15,7 @@ use foxglove::Decode;
 use foxglove::schemas::{
     FrameTransforms, Grid, LaserScan, Log, Odometry, PointCloud, PoseInFrame, PosesInFrame, SceneUpdate, log,
 };
+use rayon::prelude::*;
 use serde::de::DeserializeOwned;
 
 use crate::RecordingError;
@@ -364,10 +365,8 @@ fn proto<T: Decode>(m: &mcap::Message, index: usize) -> Result<T, RecordingError
     T::decode(m.data.as_ref()).map_err(|e| decode_error(&m.channel.topic, index, m.log_time, e.to_string()))
 }
 
-fn decode_all(bytes: &[u8], path: &Path, kinds: &[Records]) -> Result<Recording, RecordingError> {
-    let want = |k: Records| kinds.contains(&k);
-    let mut header: Option<RunHeader> = None;
-    let mut rec = Recording {
+fn empty_recording() -> Recording {
+    Recording {
         header: RunHeader {
             world_name: String::new(),
             seed: 0,
@@ -389,7 +388,120 @@ fn decode_all(bytes: &[u8], path: &Path, kinds: &[Records]) -> Result<Recording,
         formation: vec![],
         solvability: vec![],
         events: vec![],
-    };
+    }
+}
+
+/// Decodes one message into `rec` (or `header`); `i` is its index on its channel (for errors).
+fn decode_one(
+    m: &mcap::Message,
+    i: usize,
+    kinds: &[Records],
+    rec: &mut Recording,
+    header: &mut Option<RunHeader>,
+) -> Result<(), RecordingError> {
+    let want = |k: Records| kinds.contains(&k);
+    let t = m.channel.topic.as_str();
+    let schema = m.channel.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("");
+    match (t, schema) {
+        (topic::HEADER, schema_name::RUN_HEADER) => {
+            if header.is_some() {
+                return Err(decode_error(t, i, m.log_time, "a second run header"));
+            }
+            *header = Some(json(&m, i)?);
+        }
+        (topic::TRUTH_STATE, schema_name::TRUTH) if want(Records::Truth) => rec.truth.push(json(&m, i)?),
+        (topic::ROBOT_ESTIMATE, schema_name::ROBOT_ESTIMATE) if want(Records::RobotEstimates) => {
+            rec.robot_estimates.push(json(&m, i)?)
+        }
+        (topic::CAMERA_RANGE, schema_name::CAMERA_RANGE) if want(Records::CameraRanges) => {
+            rec.camera_ranges.push(json(&m, i)?)
+        }
+        (topic::MRL_STEP, schema_name::MRL_STEP) if want(Records::MrlSteps) => {
+            rec.mrl_steps.push(json(&m, i)?)
+        }
+        (topic::MRL_INPUTS, schema_name::MRL_INPUTS) if want(Records::MrlInputs) => {
+            rec.mrl_inputs.push(json(&m, i)?)
+        }
+        (topic::METRICS, schema_name::METRICS) if want(Records::Metrics) => rec.metrics.push(json(&m, i)?),
+        (topic::FORMATION, schema_name::FORMATION) if want(Records::Formation) => {
+            rec.formation.push(json(&m, i)?)
+        }
+        (topic::SOLVABILITY, "foxglove.Grid") if want(Records::Solvability) => {
+            rec.solvability.push(slice_from_grid(&proto(&m, i)?, &m, i)?)
+        }
+        (topic::LOG, "foxglove.Log") if want(Records::Events) => {
+            rec.events.push(event_from_log(&proto(&m, i)?))
+        }
+        (_, "foxglove.LaserScan") if want(Records::LaserScans) => {
+            let robot_id = m
+                .channel
+                .metadata
+                .get("robot_id")
+                .and_then(|v| v.parse::<u32>().ok())
+                .ok_or_else(|| decode_error(t, i, m.log_time, "scan channel without robot_id metadata"))?;
+            rec.laser_scans.push(scan_from_fg(&proto(&m, i)?, robot_id));
+        }
+        _ => {}
+    }
+    Ok(())
+}
+
+/// Every message in file order, decoding the chunks in parallel (rayon) when the summary
+/// indexes them all; otherwise, or if anything fails, the sequential reader (whose errors
+/// name the message's index on its channel).
+fn decode_all(bytes: &[u8], path: &Path, kinds: &[Records]) -> Result<Recording, RecordingError> {
+    decode_chunks_in_parallel(bytes, kinds).map_or_else(|| decode_sequentially(bytes, path, kinds), Ok)
+}
+
+fn decode_chunks_in_parallel(bytes: &[u8], kinds: &[Records]) -> Option<Recording> {
+    let summary = mcap::Summary::read(bytes).ok()??;
+    let mut chunks: Vec<&mcap::records::ChunkIndex> = summary.chunk_indexes.iter().collect();
+    chunks.sort_by_key(|c| c.chunk_start_offset);
+    let parts: Vec<(Recording, Option<RunHeader>, u64)> = chunks
+        .par_iter()
+        .map(|index| {
+            let mut rec = empty_recording();
+            let mut header = None;
+            let mut count = 0u64;
+            for m in summary.stream_chunk(bytes, index).ok()? {
+                let m = m.ok()?;
+                decode_one(&m, 0, kinds, &mut rec, &mut header).ok()?;
+                count += 1;
+            }
+            Some((rec, header, count))
+        })
+        .collect::<Option<_>>()?;
+    let expected = summary.stats.as_ref()?.message_count;
+    if parts.iter().map(|p| p.2).sum::<u64>() != expected {
+        return None; // messages outside chunks: read the file in order instead
+    }
+    let mut rec = empty_recording();
+    let mut header = None;
+    for (part, part_header, _) in parts {
+        if part_header.is_some() {
+            if header.is_some() {
+                return None; // a second header: let the sequential reader say so
+            }
+            header = part_header;
+        }
+        rec.truth.extend(part.truth);
+        rec.robot_estimates.extend(part.robot_estimates);
+        rec.laser_scans.extend(part.laser_scans);
+        rec.camera_ranges.extend(part.camera_ranges);
+        rec.mrl_steps.extend(part.mrl_steps);
+        rec.mrl_inputs.extend(part.mrl_inputs);
+        rec.metrics.extend(part.metrics);
+        rec.formation.extend(part.formation);
+        rec.solvability.extend(part.solvability);
+        rec.events.extend(part.events);
+    }
+    rec.header = header?;
+    Some(rec)
+}
+
+fn decode_sequentially(bytes: &[u8], path: &Path, kinds: &[Records]) -> Result<Recording, RecordingError> {
+    let mut header: Option<RunHeader> = None;
+    let mut rec = empty_recording();
     let mut per_channel: BTreeMap<u16, usize> = BTreeMap::new();
     let stream = mcap::MessageStream::new(bytes).map_err(|e| RecordingError::Truncated {
         path: PathBuf::from(path),
@@ -403,53 +515,7 @@ fn decode_all(bytes: &[u8], path: &Path, kinds: &[Records]) -> Result<Recording,
         let counter = per_channel.entry(m.channel.id).or_insert(0);
         let i = *counter;
         *counter += 1;
-        let t = m.channel.topic.as_str();
-        let schema = m.channel.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("");
-        match (t, schema) {
-            (topic::HEADER, schema_name::RUN_HEADER) => {
-                if header.is_some() {
-                    return Err(decode_error(t, i, m.log_time, "a second run header"));
-                }
-                header = Some(json(&m, i)?);
-            }
-            (topic::TRUTH_STATE, schema_name::TRUTH) if want(Records::Truth) => rec.truth.push(json(&m, i)?),
-            (topic::ROBOT_ESTIMATE, schema_name::ROBOT_ESTIMATE) if want(Records::RobotEstimates) => {
-                rec.robot_estimates.push(json(&m, i)?)
-            }
-            (topic::CAMERA_RANGE, schema_name::CAMERA_RANGE) if want(Records::CameraRanges) => {
-                rec.camera_ranges.push(json(&m, i)?)
-            }
-            (topic::MRL_STEP, schema_name::MRL_STEP) if want(Records::MrlSteps) => {
-                rec.mrl_steps.push(json(&m, i)?)
-            }
-            (topic::MRL_INPUTS, schema_name::MRL_INPUTS) if want(Records::MrlInputs) => {
-                rec.mrl_inputs.push(json(&m, i)?)
-            }
-            (topic::METRICS, schema_name::METRICS) if want(Records::Metrics) => {
-                rec.metrics.push(json(&m, i)?)
-            }
-            (topic::FORMATION, schema_name::FORMATION) if want(Records::Formation) => {
-                rec.formation.push(json(&m, i)?)
-            }
-            (topic::SOLVABILITY, "foxglove.Grid") if want(Records::Solvability) => {
-                rec.solvability.push(slice_from_grid(&proto(&m, i)?, &m, i)?)
-            }
-            (topic::LOG, "foxglove.Log") if want(Records::Events) => {
-                rec.events.push(event_from_log(&proto(&m, i)?))
-            }
-            (_, "foxglove.LaserScan") if want(Records::LaserScans) => {
-                let robot_id = m
-                    .channel
-                    .metadata
-                    .get("robot_id")
-                    .and_then(|v| v.parse::<u32>().ok())
-                    .ok_or_else(|| {
-                        decode_error(t, i, m.log_time, "scan channel without robot_id metadata")
-                    })?;
-                rec.laser_scans.push(scan_from_fg(&proto(&m, i)?, robot_id));
-            }
-            _ => {}
-        }
+        decode_one(&m, i, kinds, &mut rec, &mut header)?;
     }
     rec.header = header.ok_or_else(|| RecordingError::ForeignMcap {
         path: path.to_path_buf(),

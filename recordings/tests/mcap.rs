@@ -496,3 +496,24 @@ fn bad_frames_are_refused_with_typed_errors() {
             .collect::<Vec<_>>()
     );
 }
+
+#[test]
+fn many_chunks_read_back_in_file_order_like_one_chunk() {
+    // The reader decodes chunks in parallel and concatenates them in file order: a file cut
+    // into many small chunks must give exactly the recording of the one-chunk file.
+    let f = frames(3.0);
+    let one = mcap_bytes(&f, &McapConfig::default());
+    let small = McapConfig {
+        chunk_size_bytes: 16 * 1024,
+        ..McapConfig::default()
+    };
+    let many = mcap_bytes(&f, &small);
+    let chunks = summary_from_bytes(&many, "many.mcap").unwrap().chunk_count;
+    assert!(chunks > 20, "only {chunks} chunks");
+    assert_eq!(summary_from_bytes(&one, "one.mcap").unwrap().chunk_count, 1);
+    let a = McapReader::from_bytes(&one, "one.mcap").unwrap();
+    let b = McapReader::from_bytes(&many, "many.mcap").unwrap();
+    assert!(!b.mrl_steps.is_empty() && !b.truth.is_empty() && !b.laser_scans.is_empty());
+    // Debug text compares NaN fields too (the synthetic frames carry some).
+    assert!(bits(&a) == bits(&b), "the many-chunk file reads back differently");
+}

@@ -407,30 +407,30 @@ fn decode_one(
             if header.is_some() {
                 return Err(decode_error(t, i, m.log_time, "a second run header"));
             }
-            *header = Some(json(&m, i)?);
+            *header = Some(json(m, i)?);
         }
-        (topic::TRUTH_STATE, schema_name::TRUTH) if want(Records::Truth) => rec.truth.push(json(&m, i)?),
+        (topic::TRUTH_STATE, schema_name::TRUTH) if want(Records::Truth) => rec.truth.push(json(m, i)?),
         (topic::ROBOT_ESTIMATE, schema_name::ROBOT_ESTIMATE) if want(Records::RobotEstimates) => {
-            rec.robot_estimates.push(json(&m, i)?)
+            rec.robot_estimates.push(json(m, i)?)
         }
         (topic::CAMERA_RANGE, schema_name::CAMERA_RANGE) if want(Records::CameraRanges) => {
-            rec.camera_ranges.push(json(&m, i)?)
+            rec.camera_ranges.push(json(m, i)?)
         }
         (topic::MRL_STEP, schema_name::MRL_STEP) if want(Records::MrlSteps) => {
-            rec.mrl_steps.push(json(&m, i)?)
+            rec.mrl_steps.push(json(m, i)?)
         }
         (topic::MRL_INPUTS, schema_name::MRL_INPUTS) if want(Records::MrlInputs) => {
-            rec.mrl_inputs.push(json(&m, i)?)
+            rec.mrl_inputs.push(json(m, i)?)
         }
-        (topic::METRICS, schema_name::METRICS) if want(Records::Metrics) => rec.metrics.push(json(&m, i)?),
+        (topic::METRICS, schema_name::METRICS) if want(Records::Metrics) => rec.metrics.push(json(m, i)?),
         (topic::FORMATION, schema_name::FORMATION) if want(Records::Formation) => {
-            rec.formation.push(json(&m, i)?)
+            rec.formation.push(json(m, i)?)
         }
         (topic::SOLVABILITY, "foxglove.Grid") if want(Records::Solvability) => {
-            rec.solvability.push(slice_from_grid(&proto(&m, i)?, &m, i)?)
+            rec.solvability.push(slice_from_grid(&proto(m, i)?, m, i)?)
         }
         (topic::LOG, "foxglove.Log") if want(Records::Events) => {
-            rec.events.push(event_from_log(&proto(&m, i)?))
+            rec.events.push(event_from_log(&proto(m, i)?))
         }
         (_, "foxglove.LaserScan") if want(Records::LaserScans) => {
             let robot_id = m
@@ -439,7 +439,7 @@ fn decode_one(
                 .get("robot_id")
                 .and_then(|v| v.parse::<u32>().ok())
                 .ok_or_else(|| decode_error(t, i, m.log_time, "scan channel without robot_id metadata"))?;
-            rec.laser_scans.push(scan_from_fg(&proto(&m, i)?, robot_id));
+            rec.laser_scans.push(scan_from_fg(&proto(m, i)?, robot_id));
         }
         _ => {}
     }

@@ -9,10 +9,11 @@
 //! so that wheel slip at the starts and stops stays negligible, as a careful
 //! experimenter would drive a real UMBmark.
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 use robots::{PathSample, UmbCalibration, UmbCorrection, UmbMeasurements, UmbRun, UmbSegment};
-use worlds::{Pose2, World};
+use worlds::{Pose2, RobotSpec, World};
 
+use crate::robot::wrap;
 use crate::{SimError, Simulation};
 
 /// Side of the calibration squares (m), Borenstein's 4 m shortened to the thesis' 2 m room.
@@ -134,36 +135,53 @@ pub struct CalibrationResult {
     pub calibration: UmbCalibration,
 }
 
+/// Builds a one-robot world for a UMB run of `spec` (copied from `world`: floor, sensors,
+/// seed), starting at the origin facing +x with the given odometry correction, and drives the
+/// run's script to its end plus [`SETTLE_S`].
+fn drive_run(
+    world: &World,
+    spec: &RobotSpec,
+    run: UmbRun,
+    correction: UmbCorrection,
+) -> Result<Simulation, SimError> {
+    let segments = run
+        .segments(&spec.geometry, UMB_SIDE_M)
+        .map_err(|e| SimError::Robot {
+            id: spec.id,
+            error: e,
+        })?;
+    let mut run_world = world.clone();
+    run_world.quadrotor = None;
+    run_world.walls.clear();
+    run_world.corridors.clear();
+    let mut robot = spec.clone();
+    robot.start_pose = Pose2 {
+        x_m: 0.0,
+        y_m: 0.0,
+        yaw_rad: 0.0,
+    };
+    robot.pose = Some(robot.start_pose);
+    robot.umb_correction = correction;
+    run_world.robots = vec![robot];
+    let script = SegmentScript::new(segments, Vector3::zeros());
+    let mut sim = Simulation::new(&run_world)?;
+    sim.robots[0].set_script(script.clone());
+    sim.run_until(script.duration_s() + SETTLE_S)?;
+    Ok(sim)
+}
+
+fn find_robot(world: &World, robot_id: u32) -> Result<&RobotSpec, SimError> {
+    world
+        .robot(robot_id)
+        .ok_or_else(|| SimError::World(format!("no robot with id {robot_id}")))
+}
+
 /// Runs the UMB procedure on robot `robot_id` of `world` and calibrates it.
 pub fn calibrate(world: &World, robot_id: u32) -> Result<CalibrationResult, SimError> {
-    let spec = world
-        .robot(robot_id)
-        .ok_or_else(|| SimError::World(format!("no robot with id {robot_id}")))?;
+    let spec = find_robot(world, robot_id)?;
     let mut ends = [[0.0; 2]; 8];
     for (end, run) in ends.iter_mut().zip(UmbRun::ALL.iter()) {
-        let segments = run
-            .segments(&spec.geometry, UMB_SIDE_M)
-            .map_err(|e| SimError::Robot {
-                id: robot_id,
-                error: e,
-            })?;
-        let mut run_world = world.clone();
-        run_world.quadrotor = None;
-        run_world.walls.clear();
-        run_world.corridors.clear();
-        let mut robot = spec.clone();
-        robot.start_pose = Pose2 {
-            x_m: 0.0,
-            y_m: 0.0,
-            yaw_rad: 0.0,
-        };
-        robot.pose = Some(robot.start_pose);
-        robot.umb_correction = UmbCorrection::identity();
-        run_world.robots = vec![robot];
-        let script = SegmentScript::new(segments, Vector3::zeros());
-        let mut sim = Simulation::new(&run_world)?;
-        sim.robots[0].set_script(script.clone());
-        sim.run_until(script.duration_s() + SETTLE_S)?;
+        let sim = drive_run(world, spec, *run, UmbCorrection::identity())?;
         let p = sim.truth().robots[0].position_m;
         *end = [p.x, p.y];
     }
@@ -182,6 +200,64 @@ pub fn calibrate(world: &World, robot_id: u32) -> Result<CalibrationResult, SimE
         measurements,
         calibration,
     })
+}
+
+/// The six UMB square runs (each wheel as the right wheel, CW and CCW, Fig. 4.7-4.8): the test
+/// paths over which the thesis measured its odometry pose error `sigma_Q^n` (Eq. 4.23, Fig. 4.14).
+pub const UMB_SQUARE_RUNS: [UmbRun; 6] = [
+    UmbRun::ALL[0],
+    UmbRun::ALL[1],
+    UmbRun::ALL[2],
+    UmbRun::ALL[3],
+    UmbRun::ALL[4],
+    UmbRun::ALL[5],
+];
+
+/// Where a UMB run ended: the odometry and the robot EKF against the truth.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UmbRunError {
+    /// Dead-reckoning pose minus true pose `[dx_m, dy_m, dpsi_rad]` (heading wrapped), the error
+    /// of Fig. 4.14 that Eq. (4.23) summarises.
+    pub odometry_error: Vector3<f64>,
+    /// Robot EKF pose minus true pose, same layout.
+    pub ekf_error: Vector3<f64>,
+    /// The robot EKF's covariance `Sigma_pi` at the end of the run.
+    pub ekf_covariance: Matrix3<f64>,
+}
+
+impl UmbRunError {
+    /// Normalised estimation error squared of the EKF's pose, `e^T Sigma^-1 e` (chi-square with
+    /// 3 DOF, mean 3, for an honest filter). Infinite if `Sigma` is singular.
+    pub fn ekf_nees(&self) -> f64 {
+        self.ekf_covariance.try_inverse().map_or(f64::INFINITY, |inv| {
+            (self.ekf_error.transpose() * inv * self.ekf_error)[(0, 0)]
+        })
+    }
+}
+
+/// Drives `runs` with robot `robot_id` of `world` *as configured* (its own UMB correction,
+/// encoder noise, wheel contact and seed) and returns the end-of-run errors: the simulated
+/// counterpart of the thesis' UMB tests against OptiTrack (Fig. 4.12-4.14).
+pub fn umb_run_errors(world: &World, robot_id: u32, runs: &[UmbRun]) -> Result<Vec<UmbRunError>, SimError> {
+    let spec = find_robot(world, robot_id)?;
+    runs.iter()
+        .map(|run| {
+            let sim = drive_run(world, spec, *run, spec.umb_correction.clone())?;
+            let truth = sim.truth().robots[0];
+            let true_pose = Vector3::new(truth.position_m.x, truth.position_m.y, truth.yaw_rad);
+            let error = |pose: Vector3<f64>| {
+                let mut e = pose - true_pose;
+                e.z = wrap(e.z);
+                e
+            };
+            let robot = &sim.robots[0];
+            Ok(UmbRunError {
+                odometry_error: error(robot.odometry_pose),
+                ekf_error: error(robot.ekf.pose()),
+                ekf_covariance: robot.ekf.covariance(),
+            })
+        })
+        .collect()
 }
 
 #[cfg(test)]

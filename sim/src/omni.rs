@@ -16,8 +16,16 @@
 //! The wheel spin `w_i` is a state of its own, driven by the motor torque and
 //! braked by the traction reaction, so an encoder reads the wheel, not the ground:
 //! a spinning wheel on ice counts distance the chassis never travels.
+//!
+//! [`RollingRadiusWander`] adds what an encoder cannot see on a good floor: each
+//! wheel's effective rolling radius wanders a little about its true radius as the
+//! wheel rolls on (`worlds::WheelContact`), so calibrated odometry still drifts.
 
 use nalgebra::{Vector2, Vector3};
+use rand_distr::{Distribution, StandardNormal};
+use worlds::WheelContact;
+
+use crate::rng::SimRng;
 
 /// A wheel of an omni drive, in the chassis frame (true geometry, not nominal).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -184,6 +192,80 @@ pub fn solve_traction(
         out.slip_mps[i] = wheels[i].radius_m * spin[i] - (d[i].dot(&v) + wz * rxd[i]);
     }
     out
+}
+
+/// Largest relative radius error [`RollingRadiusWander`] applies: a guard that keeps the
+/// effective radius positive for any accepted sigma (at the calibrated sigma it is 100 sigma
+/// away and never reached).
+const MAX_RADIUS_ERROR: f64 = 0.5;
+
+/// The wandering effective rolling radius of the three wheels of one robot
+/// (`[robot.wheel_contact]`, see [`worlds::WheelContact`] for what it models and why).
+///
+/// State: the relative radius error `eps_i` of each wheel, a first-order Gauss-Markov
+/// process in the distance the wheel's rim has rolled,
+/// `eps(s + ds) = a eps(s) + sqrt(1 - a^2) sigma n`, `a = exp(-|ds| / l)`: the exact
+/// discretisation of the Ornstein-Uhlenbeck process, so the statistics do not depend on the
+/// physics step. Inactive (`enabled = false` or `sigma = 0`) it draws nothing and every
+/// factor is exactly 1.
+#[derive(Debug, Clone)]
+pub struct RollingRadiusWander {
+    sigma: f64,
+    correlation_length_m: f64,
+    active: bool,
+    eps: [f64; 3],
+    rng: SimRng,
+}
+
+impl RollingRadiusWander {
+    /// The wander of `params`, drawing from `rng` (the robot's own stream). An active wander
+    /// starts in its stationary distribution `eps_i ~ N(0, sigma^2)`.
+    pub fn new(params: &WheelContact, mut rng: SimRng) -> Self {
+        let active = params.is_active();
+        let mut eps = [0.0; 3];
+        if active {
+            for e in &mut eps {
+                let n: f64 = StandardNormal.sample(&mut rng);
+                *e = (params.radius_sigma * n).clamp(-MAX_RADIUS_ERROR, MAX_RADIUS_ERROR);
+            }
+        }
+        Self {
+            sigma: params.radius_sigma,
+            correlation_length_m: params.correlation_length_m,
+            active,
+            eps,
+            rng,
+        }
+    }
+
+    /// Advances each wheel's error by the rim distance it rolled `rolled_m` (sign ignored).
+    pub fn advance(&mut self, rolled_m: [f64; 3]) {
+        if !self.active {
+            return;
+        }
+        for (e, ds) in self.eps.iter_mut().zip(rolled_m) {
+            let a = (-ds.abs() / self.correlation_length_m).exp();
+            let n: f64 = StandardNormal.sample(&mut self.rng);
+            let next = a * *e + (1.0 - a * a).max(0.0).sqrt() * self.sigma * n;
+            *e = next.clamp(-MAX_RADIUS_ERROR, MAX_RADIUS_ERROR);
+        }
+    }
+
+    /// The relative radius errors `eps_i`.
+    pub fn radius_errors(&self) -> [f64; 3] {
+        self.eps
+    }
+
+    /// `wheels` with their radii scaled by `1 + eps_i`: the wheels as the floor feels them.
+    pub fn effective_wheels(&self, wheels: &[OmniWheel; 3]) -> [OmniWheel; 3] {
+        let mut out = *wheels;
+        if self.active {
+            for (w, e) in out.iter_mut().zip(self.eps) {
+                w.radius_m *= 1.0 + e;
+            }
+        }
+        out
+    }
 }
 
 #[cfg(test)]

@@ -21,6 +21,9 @@ pub mod ids {
     pub const CAMERA: u64 = 0x0300;
     /// The particle filter.
     pub const PARTICLE_FILTER: u64 = 0x0400;
+    /// Wheel-floor contact (effective rolling radius wander, `[robot.wheel_contact]`) of
+    /// robot `i`: `WHEEL_CONTACT + i`.
+    pub const WHEEL_CONTACT: u64 = 0x0500;
 }
 
 /// The generator of stream `id` of the world seeded with `seed`.

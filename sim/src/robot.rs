@@ -4,18 +4,21 @@
 //! The physical robot uses the *true* geometry (wheel diameters and arms with
 //! the world's deviations); its software (odometry, commands) uses the nominal
 //! geometry with its UMB correction, exactly like the real robots of Ch. 4.
+//! With `[robot.wheel_contact]` on, the wheels' effective rolling radii also wander
+//! ([`RollingRadiusWander`]) and the robot's EKF adds the matching process noise.
 
+use nalgebra::Matrix3;
 use nalgebra::{Vector2, Vector3};
 use rand_distr::{Distribution, Normal};
 use rapier3d::prelude::RigidBodyHandle;
-use robots::robot_ekf::{OdometryInput, RobotEkf, RobotEkfConfig, UpdateOutcome};
+use robots::robot_ekf::{OdometryInput, OdometryModel, RobotEkf, RobotEkfConfig, UpdateOutcome};
 use robots::scan_match::ScanMatch;
 use robots::{DcMotor, Encoder, Odometry, OmniKinematics, PathSpec, Pid, counts_vector};
-use worlds::{EncoderSensor, Floor, RobotSpec};
+use worlds::{EncoderSensor, Floor, RobotSpec, WheelContact};
 
 use crate::SimError;
 use crate::calibration::SegmentScript;
-use crate::omni::{self, OmniWheel, PlanarChassis, TractionStep, WheelLoad};
+use crate::omni::{self, OmniWheel, PlanarChassis, RollingRadiusWander, TractionStep, WheelLoad};
 use crate::physics::{ChassisShape, Physics, PlanarState};
 use crate::rng::{self, SimRng};
 
@@ -100,6 +103,10 @@ pub struct RobotRig {
     /// Rim-speed noise of each wheel's reading (m/s, Eq. 4.22); zero = exact encoders.
     speed_noise_mps: [f64; 3],
     rng: SimRng,
+    /// The wheels' wandering effective rolling radii (`[robot.wheel_contact]`).
+    contact: RollingRadiusWander,
+    /// The contact model as the robot's software knows it, for its EKF's process noise.
+    contact_params: WheelContact,
 }
 
 impl RobotRig {
@@ -182,6 +189,11 @@ impl RobotRig {
                 [0.0; 3]
             },
             rng: rng::stream(seed, rng::ids::ENCODER + index as u64),
+            contact: RollingRadiusWander::new(
+                &spec.wheel_contact,
+                rng::stream(seed, rng::ids::WHEEL_CONTACT + index as u64),
+            ),
+            contact_params: spec.wheel_contact.clone(),
         })
     }
 
@@ -240,9 +252,29 @@ impl RobotRig {
             delta_counts: counts_vector(counts),
             dt_s,
         };
-        self.ekf
-            .predict_with(&self.odometry, &input)
-            .map_err(err(self.id))?;
+        if self.contact_params.is_active() {
+            // Honest process noise: the wheel-speed noise of Eq. (4.22) plus the white-noise
+            // equivalent of the contact wander at the measured rim speed
+            // (`WheelContact::rim_speed_noise_density`, an upper bound of its variance).
+            let step = self
+                .odometry
+                .odometry_step(&self.ekf.pose(), &input)
+                .map_err(err(self.id))?;
+            let sigma = self.ekf.config().wheel_speed_sigma_mps;
+            let mut m = Matrix3::zeros();
+            for i in 0..3 {
+                let rim_speed_mps = counts[i] as f64 * m_per_count[i] / dt_s;
+                m[(i, i)] =
+                    sigma[i] * sigma[i] + self.contact_params.rim_speed_noise_density(rim_speed_mps) / dt_s;
+            }
+            self.ekf
+                .predict_with_input_covariance(&step, &m)
+                .map_err(err(self.id))?;
+        } else {
+            self.ekf
+                .predict_with(&self.odometry, &input)
+                .map_err(err(self.id))?;
+        }
 
         // Path follower on the robot's own belief.
         let pose = self.ekf.pose();
@@ -306,19 +338,24 @@ impl RobotRig {
                     error: e,
                 })?;
         }
+        let wheels = self.contact.effective_wheels(&self.wheels);
         let step = omni::solve_traction(
-            &self.wheels,
+            &wheels,
             &chassis,
             &loads,
             self.spin_rad_s,
             dt_s,
             omni::DEFAULT_CREEP_STIFFNESS_N_S_PER_M,
         );
+        let mut rolled_m = [0.0; 3];
         for i in 0..3 {
             // Trapezoidal angle: the spin changed linearly over the step.
-            self.angle_rad[i] += 0.5 * (self.spin_rad_s[i] + step.wheel_speed_rad_s[i]) * dt_s;
+            let turned_rad = 0.5 * (self.spin_rad_s[i] + step.wheel_speed_rad_s[i]) * dt_s;
+            self.angle_rad[i] += turned_rad;
             self.spin_rad_s[i] = step.wheel_speed_rad_s[i];
+            rolled_m[i] = turned_rad * wheels[i].radius_m;
         }
+        self.contact.advance(rolled_m);
         physics.set_wrench(
             self.body,
             &Vector3::new(step.force_world_n.x, step.force_world_n.y, 0.0),
@@ -333,6 +370,7 @@ impl RobotRig {
         for i in 0..3 {
             hasher.write_u64(self.spin_rad_s[i].to_bits());
             hasher.write_u64(self.angle_rad[i].to_bits());
+            hasher.write_u64(self.contact.radius_errors()[i].to_bits());
         }
         for v in self.odometry_pose.iter().chain(self.ekf.pose().iter()) {
             hasher.write_u64(v.to_bits());

@@ -19,6 +19,7 @@ mod recording;
 mod robot;
 mod sensors;
 mod walls;
+mod wheel_contact;
 mod world;
 
 pub use ::localization::formation::{ControlMode, FormationControllerConfig, HeadingRule};
@@ -36,6 +37,7 @@ pub use sensors::{CameraSensor, EncoderSensor, LrfSensor, Sensors};
 pub use walls::{
     Corridor, DEFAULT_WALL_HEIGHT_M, DEFAULT_WALL_THICKNESS_M, MAX_CORRIDOR_TURN_DEG, Wall, WallSegment,
 };
+pub use wheel_contact::{DEFAULT_CORRELATION_LENGTH_M, DEFAULT_RADIUS_SIGMA, MAX_RADIUS_SIGMA, WheelContact};
 pub use world::{PATH_CHECK_STEP_S, PHYSICS_STEPS_S, World, WorldSettings};
 
 /// Directory of the shipped world files (this crate's directory, absolute, fixed at build time).

@@ -6,6 +6,7 @@ use serde::Deserialize;
 
 use crate::check::{self, Check};
 use crate::field_path::FieldPath;
+use crate::wheel_contact::WheelContact;
 
 /// Robot speed of the thesis' experiments [m/s] (Sec. 4.1 PID test and Sec. 10.1).
 pub const THESIS_ROBOT_SPEED_MPS: f64 = 0.1;
@@ -133,6 +134,10 @@ pub struct RobotSpec {
     /// The body.
     #[serde(default)]
     pub chassis: Chassis,
+    /// `[robot.wheel_contact]`: the wandering effective rolling radius of each wheel that the
+    /// encoders do not see. Default off.
+    #[serde(default)]
+    pub wheel_contact: WheelContact,
     /// Reference path, with its speed (`speed_mps`). Default: hold the start pose.
     #[serde(default = "hold_here")]
     pub path: PathSpec,
@@ -241,6 +246,7 @@ impl RobotSpec {
         robots_check("pid", self.pid.validate())?;
         robots_check("encoder", self.encoder.validate())?;
         self.chassis.validate(&path.key("chassis"))?;
+        self.wheel_contact.validate(&path.key("wheel_contact"))?;
         crate::path::validate_path(&path.key("path"), &self.path, duration_s)
     }
 

@@ -1,0 +1,121 @@
+//! `[robot.wheel_contact]`: the wheel-floor contact imperfection the encoders cannot see.
+
+use serde::Deserialize;
+
+use crate::check::{self, Check};
+use crate::field_path::FieldPath;
+
+/// Largest accepted [`WheelContact::radius_sigma`]: a 20 % radius wobble is no longer a
+/// small contact imperfection but a broken wheel.
+pub const MAX_RADIUS_SIGMA: f64 = 0.2;
+
+/// Default [`WheelContact::radius_sigma`] (1 %), calibrated against Eq. (4.23), the thesis'
+/// measured odometry error of its real robots in the UMB tests against OptiTrack (Fig. 4.14):
+/// with it (and [`DEFAULT_CORRELATION_LENGTH_M`]) the odometry pose error at the end of the six
+/// UMB square runs of `sim::calibration` (2 m squares, four 90-degree turns, 0.1 m/s; the thesis
+/// does not give its squares' size, 2 m is assumed, the 2 x 2 m area of Sec. 10.3), on a robot
+/// calibrated with Table 4.1 and with the Eq. (4.22) encoder noise on, has a spread of
+/// x 0.086 m, y 0.100 m, heading 0.064 rad over 20 seeds x 6 runs (seeds 1000-1019), against
+/// `sigma_Q^n = [0.095 m, 0.095 m, 0.06 rad]`. Without the contact model the same runs give
+/// 0.038 m, 0.038 m, 0.023 rad: white encoder noise alone is far too little. The test
+/// `sim/tests/wheel_contact.rs` re-measures it on other seeds. The rt_* outcomes played no part.
+///
+/// The thesis fits its Gaussian to the error over the whole UMB run ("due to the error being
+/// incremental, the Gaussian fit is not exact", Fig. 4.15); the spread at the end of a run, used
+/// here, is the larger of the two readings, so this is the drift of an imperfect but not a bad
+/// floor.
+pub const DEFAULT_RADIUS_SIGMA: f64 = 0.010;
+
+/// Default [`WheelContact::correlation_length_m`]: 0.3 m (chosen, see the field doc). With
+/// independent wheels the ratio of heading to position error hardly depends on it below 1 m
+/// (0.73 rad/m at 0.1-0.5 m, 0.82 at 1 m, 0.95 at 3 m, UMB squares as above); the thesis' ratio
+/// 0.06 / 0.095 = 0.63 asks for the short end.
+pub const DEFAULT_CORRELATION_LENGTH_M: f64 = 0.3;
+
+/// `[robot.wheel_contact]`: each wheel's *effective rolling radius* wanders about its true
+/// radius, `r_eff,i = r_i (1 + eps_i)`, and the encoders do not see it.
+///
+/// What it models: the ground speed a wheel's rim produces per radian is not the radius of the
+/// hub's circle. The omni wheel's contact jumps from roller to roller (roller gaps), the
+/// rollers' elastic covers and the tyre deform under the load, the load shares of the three
+/// wheels move as the floor is not flat, and the floor itself (tiles, joints, dust) has
+/// unevenness on the scale of decimetres to metres. All of these change the rim-to-ground
+/// ratio a little and slowly as the wheel rolls on, and none of them changes the encoder count.
+/// It is the reason why calibrated real odometry still drifts: Table 4.1's UMB correction
+/// removes the *constant* part of the diameter and arm errors, not this wandering part (the
+/// thesis: the wheel readings "have an offset when compared against the reference speed",
+/// Fig. 4.9, and "the calibration is not accurate if the robot rotates", Sec. 4.1).
+///
+/// The thesis gives no contact model. `eps_i` is a first-order Gauss-Markov process (an
+/// Ornstein-Uhlenbeck process) *in the distance the wheel's rim has rolled*, not in time, because
+/// floor unevenness and roller sequence are spatial: a robot standing still does not drift, and
+/// the error per metre does not depend on the speed. With rolled distance `s`,
+/// `eps(s + ds) = a eps(s) + sqrt(1 - a^2) radius_sigma n`, `a = exp(-|ds| / correlation_length_m)`,
+/// `n ~ N(0, 1)` drawn from the world's seed (one `sim::rng` stream per robot). `eps` starts in
+/// its stationary distribution `N(0, radius_sigma^2)`: the wheels are imperfect from the start.
+///
+/// Off by default, so worlds that do not ask for it (the Ch. 9 simulations, the physics worlds)
+/// have exact contact. With `enabled = true` and no other key the calibrated defaults apply.
+///
+/// ```toml
+/// [robot_defaults.wheel_contact]
+/// enabled = true
+/// radius_sigma = 0.010
+/// correlation_length_m = 0.3
+/// ```
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WheelContact {
+    /// Whether the effective rolling radii wander. Default false.
+    pub enabled: bool,
+    /// Stationary standard deviation of the relative radius error `eps_i`, in
+    /// `[0, MAX_RADIUS_SIGMA]`. Default [`DEFAULT_RADIUS_SIGMA`], the Eq. (4.23) calibration.
+    pub radius_sigma: f64,
+    /// Rolled distance over which `eps_i` decorrelates (1/e) [m], > 0. Default
+    /// [`DEFAULT_CORRELATION_LENGTH_M`] = 0.3 m: chosen, the side of a standard floor tile and
+    /// about 1.6 turns of the 60 mm wheel, longer than the roller pitch (centimetres, averaged out
+    /// within a turn) and shorter than the 2 m UMB legs (a wander much longer than a leg would be
+    /// a fixed diameter error, which the UMB calibration removes).
+    pub correlation_length_m: f64,
+}
+
+impl Default for WheelContact {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            radius_sigma: DEFAULT_RADIUS_SIGMA,
+            correlation_length_m: DEFAULT_CORRELATION_LENGTH_M,
+        }
+    }
+}
+
+impl WheelContact {
+    /// Whether the contact is perturbed at all (enabled with a non-zero sigma).
+    pub fn is_active(&self) -> bool {
+        self.enabled && self.radius_sigma > 0.0
+    }
+
+    /// The spectral density of the rim-distance error of a wheel rolling at `rim_speed_mps`,
+    /// as a white rim-speed noise would have it [(m/s)^2 s]: `2 radius_sigma^2 correlation_length_m
+    /// |v|`. Over a rolled distance much longer than the correlation length the Gauss-Markov error
+    /// has the variance of a white rim-speed noise of this density, and over any distance at most
+    /// that (the GM variance `2 sigma^2 l^2 (s/l - 1 + e^(-s/l)) <= 2 sigma^2 l s`), so a filter
+    /// that adds it as process noise covers the drift without under-reporting. Zero when inactive.
+    pub fn rim_speed_noise_density(&self, rim_speed_mps: f64) -> f64 {
+        if self.is_active() {
+            2.0 * self.radius_sigma * self.radius_sigma * self.correlation_length_m * rim_speed_mps.abs()
+        } else {
+            0.0
+        }
+    }
+
+    pub(crate) fn validate(&self, path: &FieldPath) -> Check {
+        check::in_closed(
+            &path.key("radius_sigma"),
+            self.radius_sigma,
+            0.0,
+            MAX_RADIUS_SIGMA,
+        )?;
+        check::positive(&path.key("correlation_length_m"), self.correlation_length_m)
+    }
+}

@@ -389,4 +389,64 @@ mod tests {
             );
         }
     }
+
+    fn contact(sigma: f64, length_m: f64) -> WheelContact {
+        WheelContact {
+            enabled: true,
+            radius_sigma: sigma,
+            correlation_length_m: length_m,
+        }
+    }
+
+    #[test]
+    fn inactive_wander_leaves_the_wheels_exact() {
+        let off = WheelContact::default();
+        let mut wander = RollingRadiusWander::new(&off, crate::rng::stream(1, 2));
+        wander.advance([0.1, -0.2, 0.3]);
+        assert_eq!(wander.radius_errors(), [0.0; 3]);
+        assert_eq!(wander.effective_wheels(&wheels()), wheels());
+    }
+
+    #[test]
+    fn wander_has_its_stationary_sigma_and_decorrelates_over_its_length() {
+        // 0.3 m correlation length, rolled in 1 mm steps; samples every 0.3 m over 3 km.
+        let (sigma, length) = (0.01, 0.3);
+        let mut wander = RollingRadiusWander::new(&contact(sigma, length), crate::rng::stream(5, 9));
+        let mut samples = Vec::new();
+        for _ in 0..10_000 {
+            samples.push(wander.radius_errors()[0]);
+            for _ in 0..300 {
+                wander.advance([0.001, -0.001, 0.0]);
+            }
+        }
+        let n = samples.len() as f64;
+        let std = (samples.iter().map(|e| e * e).sum::<f64>() / n).sqrt();
+        let lag1 = samples.windows(2).map(|w| w[0] * w[1]).sum::<f64>() / (n - 1.0) / (std * std);
+        // Std of a std of 10^4 correlated (rho = 1/e) draws: about 1 %; of the lag-1 correlation: about 1.5 %.
+        assert!((std / sigma - 1.0).abs() < 0.05, "std {std}, expected {sigma}");
+        assert!(
+            (lag1 - (-1.0f64).exp()).abs() < 0.05,
+            "lag-1 correlation {lag1}, expected 1/e"
+        );
+        // Wheel 3 did not roll: its error never moved.
+        let mut still = RollingRadiusWander::new(&contact(sigma, length), crate::rng::stream(5, 9));
+        let start = still.radius_errors()[2];
+        still.advance([0.5, 0.5, 0.0]);
+        assert_eq!(still.radius_errors()[2], start);
+        assert_ne!(still.radius_errors()[0], start);
+    }
+
+    #[test]
+    fn effective_wheels_scale_only_the_radius() {
+        let mut wander = RollingRadiusWander::new(&contact(0.01, 0.3), crate::rng::stream(3, 4));
+        wander.advance([0.2, 0.2, 0.2]);
+        let eps = wander.radius_errors();
+        let w = wheels();
+        let eff = wander.effective_wheels(&w);
+        for i in 0..3 {
+            assert!((eff[i].radius_m - w[i].radius_m * (1.0 + eps[i])).abs() < 1e-15);
+            assert_eq!(eff[i].position_m, w[i].position_m);
+            assert_eq!(eff[i].rim_direction, w[i].rim_direction);
+        }
+    }
 }

@@ -10,7 +10,7 @@ use mrl_tests::{run, shipped};
 const NOT_LOST_BEFORE_S: f64 = 60.0;
 
 #[test]
-#[ignore = "out of reach with this robot model: the simulated odometry drifts far less than the thesis' robots (robot pose RMSE 0.055-0.091 m after 600 s, Table 4.1 calibrated, Eq. 4.22 white wheel-speed noise; the back-and-forth swipe cancels scale errors), so the EKF is never lost (max error 0.484 m, 3D RMSE 0.148 m)"]
+#[ignore = "out of reach: with the wheel-contact wander calibrated to the thesis' Eq. 4.23 UMB errors the robots drift 2-3x more (robot pose RMSE 0.10-0.28 m over 600 s, was 0.03-0.10 m), but the back-and-forth swipe cancels most heading-induced drift and tracking is lost in 1 of 16 seeds only (seed 2 at 471.6 s; seed 103: EKF max error 0.56 m, 3D RMSE 0.207 m, never lost)"]
 fn odometry_only_swipe_loses_the_quadrotor_but_not_before_60_s() {
     let run = run(&shipped("rt_square.toml").unwrap()).unwrap();
     eprintln!("rt_square:\n{}", run.summary.table());

@@ -8,6 +8,11 @@
 //! with trapezoidal speed profiles (0.1 m/s, 0.2 m/s^2; 0.5 rad/s, 1 rad/s^2)
 //! so that wheel slip at the starts and stops stays negligible, as a careful
 //! experimenter would drive a real UMBmark.
+//!
+//! [`umb_run_errors`] drives the same runs on the robot *as configured* (calibrated, with
+//! encoder noise and wheel-contact wander) and returns where its odometry and its EKF think it
+//! ended against where it really did: the simulated counterpart of the thesis' UMB tests
+//! against OptiTrack (Fig. 4.12-4.14) from which Eq. (4.23) was taken.
 
 use nalgebra::{Matrix3, Vector3};
 use robots::{PathSample, UmbCalibration, UmbCorrection, UmbMeasurements, UmbRun, UmbSegment};

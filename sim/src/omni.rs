@@ -16,8 +16,16 @@
 //! The wheel spin `w_i` is a state of its own, driven by the motor torque and
 //! braked by the traction reaction, so an encoder reads the wheel, not the ground:
 //! a spinning wheel on ice counts distance the chassis never travels.
+//!
+//! [`RollingRadiusWander`] adds what an encoder cannot see on a good floor: each
+//! wheel's effective rolling radius wanders a little about its true radius as the
+//! wheel rolls on (`worlds::WheelContact`), so calibrated odometry still drifts.
 
 use nalgebra::{Vector2, Vector3};
+use rand_distr::{Distribution, StandardNormal};
+use worlds::WheelContact;
+
+use crate::rng::SimRng;
 
 /// A wheel of an omni drive, in the chassis frame (true geometry, not nominal).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -186,6 +194,80 @@ pub fn solve_traction(
     out
 }
 
+/// Largest relative radius error [`RollingRadiusWander`] applies: a guard that keeps the
+/// effective radius positive for any accepted sigma (at the calibrated sigma it is 100 sigma
+/// away and never reached).
+const MAX_RADIUS_ERROR: f64 = 0.5;
+
+/// The wandering effective rolling radius of the three wheels of one robot
+/// (`[robot.wheel_contact]`, see [`worlds::WheelContact`] for what it models and why).
+///
+/// State: the relative radius error `eps_i` of each wheel, a first-order Gauss-Markov
+/// process in the distance the wheel's rim has rolled,
+/// `eps(s + ds) = a eps(s) + sqrt(1 - a^2) sigma n`, `a = exp(-|ds| / l)`: the exact
+/// discretisation of the Ornstein-Uhlenbeck process, so the statistics do not depend on the
+/// physics step. Inactive (`enabled = false` or `sigma = 0`) it draws nothing and every
+/// factor is exactly 1.
+#[derive(Debug, Clone)]
+pub struct RollingRadiusWander {
+    sigma: f64,
+    correlation_length_m: f64,
+    active: bool,
+    eps: [f64; 3],
+    rng: SimRng,
+}
+
+impl RollingRadiusWander {
+    /// The wander of `params`, drawing from `rng` (the robot's own stream). An active wander
+    /// starts in its stationary distribution `eps_i ~ N(0, sigma^2)`.
+    pub fn new(params: &WheelContact, mut rng: SimRng) -> Self {
+        let active = params.is_active();
+        let mut eps = [0.0; 3];
+        if active {
+            for e in &mut eps {
+                let n: f64 = StandardNormal.sample(&mut rng);
+                *e = (params.radius_sigma * n).clamp(-MAX_RADIUS_ERROR, MAX_RADIUS_ERROR);
+            }
+        }
+        Self {
+            sigma: params.radius_sigma,
+            correlation_length_m: params.correlation_length_m,
+            active,
+            eps,
+            rng,
+        }
+    }
+
+    /// Advances each wheel's error by the rim distance it rolled `rolled_m` (sign ignored).
+    pub fn advance(&mut self, rolled_m: [f64; 3]) {
+        if !self.active {
+            return;
+        }
+        for (e, ds) in self.eps.iter_mut().zip(rolled_m) {
+            let a = (-ds.abs() / self.correlation_length_m).exp();
+            let n: f64 = StandardNormal.sample(&mut self.rng);
+            let next = a * *e + (1.0 - a * a).max(0.0).sqrt() * self.sigma * n;
+            *e = next.clamp(-MAX_RADIUS_ERROR, MAX_RADIUS_ERROR);
+        }
+    }
+
+    /// The relative radius errors `eps_i`.
+    pub fn radius_errors(&self) -> [f64; 3] {
+        self.eps
+    }
+
+    /// `wheels` with their radii scaled by `1 + eps_i`: the wheels as the floor feels them.
+    pub fn effective_wheels(&self, wheels: &[OmniWheel; 3]) -> [OmniWheel; 3] {
+        let mut out = *wheels;
+        if self.active {
+            for (w, e) in out.iter_mut().zip(self.eps) {
+                w.radius_m *= 1.0 + e;
+            }
+        }
+        out
+    }
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
@@ -305,6 +387,66 @@ mod tests {
                 "wheel {i}: {taken} vs {}",
                 step.rim_force_n[i] * 0.002
             );
+        }
+    }
+
+    fn contact(sigma: f64, length_m: f64) -> WheelContact {
+        WheelContact {
+            enabled: true,
+            radius_sigma: sigma,
+            correlation_length_m: length_m,
+        }
+    }
+
+    #[test]
+    fn inactive_wander_leaves_the_wheels_exact() {
+        let off = WheelContact::default();
+        let mut wander = RollingRadiusWander::new(&off, crate::rng::stream(1, 2));
+        wander.advance([0.1, -0.2, 0.3]);
+        assert_eq!(wander.radius_errors(), [0.0; 3]);
+        assert_eq!(wander.effective_wheels(&wheels()), wheels());
+    }
+
+    #[test]
+    fn wander_has_its_stationary_sigma_and_decorrelates_over_its_length() {
+        // 0.3 m correlation length, rolled in 1 mm steps; samples every 0.3 m over 3 km.
+        let (sigma, length) = (0.01, 0.3);
+        let mut wander = RollingRadiusWander::new(&contact(sigma, length), crate::rng::stream(5, 9));
+        let mut samples = Vec::new();
+        for _ in 0..10_000 {
+            samples.push(wander.radius_errors()[0]);
+            for _ in 0..300 {
+                wander.advance([0.001, -0.001, 0.0]);
+            }
+        }
+        let n = samples.len() as f64;
+        let std = (samples.iter().map(|e| e * e).sum::<f64>() / n).sqrt();
+        let lag1 = samples.windows(2).map(|w| w[0] * w[1]).sum::<f64>() / (n - 1.0) / (std * std);
+        // Std of a std of 10^4 correlated (rho = 1/e) draws: about 1 %; of the lag-1 correlation: about 1.5 %.
+        assert!((std / sigma - 1.0).abs() < 0.05, "std {std}, expected {sigma}");
+        assert!(
+            (lag1 - (-1.0f64).exp()).abs() < 0.05,
+            "lag-1 correlation {lag1}, expected 1/e"
+        );
+        // Wheel 3 did not roll: its error never moved.
+        let mut still = RollingRadiusWander::new(&contact(sigma, length), crate::rng::stream(5, 9));
+        let start = still.radius_errors()[2];
+        still.advance([0.5, 0.5, 0.0]);
+        assert_eq!(still.radius_errors()[2], start);
+        assert_ne!(still.radius_errors()[0], start);
+    }
+
+    #[test]
+    fn effective_wheels_scale_only_the_radius() {
+        let mut wander = RollingRadiusWander::new(&contact(0.01, 0.3), crate::rng::stream(3, 4));
+        wander.advance([0.2, 0.2, 0.2]);
+        let eps = wander.radius_errors();
+        let w = wheels();
+        let eff = wander.effective_wheels(&w);
+        for i in 0..3 {
+            assert!((eff[i].radius_m - w[i].radius_m * (1.0 + eps[i])).abs() < 1e-15);
+            assert_eq!(eff[i].position_m, w[i].position_m);
+            assert_eq!(eff[i].rim_direction, w[i].rim_direction);
         }
     }
 }

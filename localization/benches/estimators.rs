@@ -96,7 +96,7 @@ fn estimators(c: &mut Criterion) {
     if let Ok(pf) = pf {
         bench_fix_step(c, "pf_1000_step_predict_update_fix", Box::new(pf));
     }
-    // 5000 particles: five chunks, the particle loops on rayon's pool.
+    // 5000 particles: five chunks, sequential (see PARALLEL_CHUNKS).
     let config = ParticleFilterConfig {
         particles: 5000,
         ..Default::default()

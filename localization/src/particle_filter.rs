@@ -24,11 +24,18 @@ use crate::estimator::{
 pub const DEGENERACY_PROBABILITY: f64 = 1.0 - 1e-9;
 
 /// Particles per work unit of an update. The particle loops run chunk by
-/// chunk (in parallel on rayon's pool when there is more than one chunk),
+/// chunk (in parallel on rayon's pool from [`PARALLEL_CHUNKS`] chunks on),
 /// each chunk with its own random stream seeded from the filter's stream and
 /// its partial sums combined in chunk order, so the result does not depend on
 /// the number of threads.
 pub const CHUNK: usize = 1024;
+
+/// The particle loops go parallel from this many chunks on. Measured on the
+/// project's 2-core VM (`examples/pf_cost.rs`): with 5000 particles the
+/// sequential update takes 117 us and the parallel one 184 us, because each of
+/// the update's parallel passes pays rayon's wake-up latency; only sets of
+/// tens of thousands of particles gain.
+pub const PARALLEL_CHUNKS: usize = 16;
 
 /// How Alg. 4 fills the particle set after resampling.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
@@ -235,7 +242,7 @@ impl ParticleFilter {
     /// exponentials) and returns their effective sample size `(Σw)²/Σw²` and
     /// the largest log-weight.
     fn exponentiate_weights(&mut self) -> (f64, f64) {
-        let max_lw = if self.weights.len() > CHUNK {
+        let max_lw = if in_parallel(self.weights.len()) {
             self.weights
                 .par_chunks(CHUNK)
                 .map(|c| c.iter().copied().fold(f64::NEG_INFINITY, f64::max))
@@ -253,7 +260,7 @@ impl ParticleFilter {
             part.sum = sum;
             part.sum_sq = sum_sq;
         };
-        if self.weights.len() > CHUNK {
+        if in_parallel(self.weights.len()) {
             self.weights
                 .par_chunks_mut(CHUNK)
                 .zip(self.chunks.par_iter_mut())
@@ -321,7 +328,7 @@ impl ParticleFilter {
                 *c = acc;
             }
         };
-        if m > CHUNK {
+        if in_parallel(m) {
             self.cumulative
                 .par_chunks_mut(CHUNK)
                 .zip(self.weights.par_chunks(CHUNK).zip(self.chunks.par_iter()))
@@ -400,7 +407,7 @@ impl ParticleFilter {
             part.s1 = Vector3::from(s1);
             part.s2 = Matrix3::new(s2[0], s2[1], s2[2], s2[1], s2[3], s2[4], s2[2], s2[4], s2[5]);
         };
-        if m > CHUNK {
+        if in_parallel(m) {
             self.scratch
                 .par_chunks_mut(CHUNK)
                 .zip(self.normals.par_chunks_mut(3 * CHUNK))
@@ -651,6 +658,13 @@ impl PositionEstimator for ParticleFilter {
     }
 }
 
+/// Whether the particle loops over `m` particles run on rayon's pool: with
+/// at least [`PARALLEL_CHUNKS`] chunks and more than one thread (the chunks
+/// and their order are the same either way, so the result is too).
+fn in_parallel(m: usize) -> bool {
+    m >= PARALLEL_CHUNKS * CHUNK && rayon::current_num_threads() > 1
+}
+
 /// One chunk's share of an update: its random seed and partial sums.
 #[derive(Debug, Clone, Copy, Default)]
 struct ChunkPartial {
@@ -850,10 +864,11 @@ mod tests {
 
     #[test]
     fn chunked_update_does_not_depend_on_the_thread_count() {
-        // 3.5 chunks: parallel passes, a partial last chunk.
-        let one = run_chunked(1, 3 * CHUNK + CHUNK / 2);
-        let two = run_chunked(2, 3 * CHUNK + CHUNK / 2);
-        let three = run_chunked(3, 3 * CHUNK + CHUNK / 2);
+        // Enough chunks for the parallel passes, and a partial last chunk.
+        let m = PARALLEL_CHUNKS * CHUNK + CHUNK / 2;
+        let one = run_chunked(1, m);
+        let two = run_chunked(2, m);
+        let three = run_chunked(3, m);
         assert_eq!(one, two);
         assert_eq!(one, three);
     }

@@ -15,7 +15,8 @@
 //! (1000 particles) and range EKF, but no scan. rt_square_lrf, a walled room with every
 //! robot scanning at 10 Hz and matching each scan to the map, is the LRF-loaded case.
 //!
-//! The `recording` group times [`RECORD_S`] simulated seconds of rt_circle from its start, once
+//! The `recording` group times rt_circle's whole run (its 70 s, as `mrl run` runs it: the
+//! recorder's fixed start and finish costs, about 15 ms, count once per run), once
 //! bare (as `mrl run --no-mcap --no-rrd`) and once recorded to MCAP and `.rrd` files as `mrl run`
 //! does (`sim::record::RunRecorder`: start, `record` after every step, `finish`, whose writer
 //! thread runs on the second core); the recording's cost is the ratio of the two minus one.
@@ -35,8 +36,6 @@ use worlds::World;
 const CHUNK_S: f64 = 1.0;
 /// Simulated seconds after which a case starts again from its world's start.
 const WINDOW_S: f64 = 10.0;
-/// Simulated seconds of one iteration of the `recording` group.
-const RECORD_S: f64 = 10.0;
 
 fn shipped(name: &str) -> World {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -128,12 +127,12 @@ fn closed_loop(c: &mut Criterion) {
     g.finish();
 }
 
-/// `RECORD_S` simulated seconds of `world` from its start, recorded to files in `dir` when
+/// The whole run of `world` (its `duration_s`), recorded to files in `dir` when
 /// `record`, as `mrl run` runs them; the wall time from before the recorder starts to after
 /// it finishes (the simulation is built outside the timed part).
 fn timed_run(world: &World, toml: &str, dir: &std::path::Path, record: bool) -> Duration {
     let mut sim = Simulation::with_mrl_input_log(world, record).unwrap();
-    let steps = (RECORD_S / sim.dt_s()).round() as u64;
+    let steps = (world.settings.duration_s / sim.dt_s()).round() as u64;
     let started = Instant::now();
     let mut recorder = record.then(|| {
         let settings = RunSettings::new(
@@ -170,7 +169,9 @@ fn recording(c: &mut Criterion) {
     std::fs::create_dir_all(&dir).unwrap();
     let mut g = c.benchmark_group("recording");
     g.sample_size(10);
-    g.throughput(Throughput::Elements((RECORD_S * 1000.0).round() as u64));
+    g.throughput(Throughput::Elements(
+        (world.settings.duration_s * 1000.0).round() as u64
+    ));
     for (name, record) in [("rt_circle_bare", false), ("rt_circle_recorded", true)] {
         g.bench_function(name, |b| {
             b.iter_custom(|iters| (0..iters).map(|_| timed_run(&world, &toml, &dir, record)).sum())

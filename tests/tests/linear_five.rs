@@ -34,9 +34,11 @@ fn triad_sequence_passes_f123_f234_f345_in_order() {
 }
 
 #[test]
-#[ignore = "out of reach with the world's 0.05 m range noise: EKF 3D RMSE 0.228 m (z 0.195); \
-            even where DOP < 1 (x in -6..9 m) the EKF's 3 s RMSE is 0.12-0.14 m, since with \
-            sigma_R = 0.05 per 10 ms (Eq. 10.7) it follows each ~5 Hz fix (fix error ~0.05 m x GDOP)"]
+#[ignore = "out of reach with the world's 0.05 m range noise: EKF 3D RMSE 0.163 m (x 0.078, y 0.059, \
+            z 0.131) with the NEES-consistent sigma_R = 0.011 (0.235 m with Eq. 10.7's 0.05); the \
+            fixes far from the triads carry ~0.05 m x GDOP error (z worst: the UAV 1.85 m above \
+            cameras several metres away) and the EKF lags the 0 -> 1 m/s start (x); the range EKF \
+            on the same data reaches 0.074 m"]
 fn ekf_rmse_3d_is_within_0_10_m() {
     let ekf = &linear_five().summary.estimators["ekf"];
     assert!(

@@ -226,7 +226,19 @@ fn experiment_worlds_share_the_thesis_localisation_and_camera_settings() {
             "{name}"
         );
         assert_eq!(l.active, Estimator::Ekf, "{name}");
-        assert_eq!((l.particles, l.sigma_r), (1000, 0.05), "{name}: Eq. (10.7)");
+        assert_eq!(l.particles, 1000, "{name}");
+        if name.starts_with("rt_") || name == "corridor_turn.toml" {
+            assert_eq!(l.sigma_r, 0.05, "{name}: Eq. (10.7)");
+        } else {
+            // Sec. 9.1 and 9.2 give no sigma_R: the world chooses it by NEES consistency and
+            // says so next to the value.
+            let text = std::fs::read_to_string(crate_path(name)).unwrap();
+            assert!(
+                l.sigma_r > 0.0 && l.sigma_r < 0.05 && text.contains("mean NEES"),
+                "{name}: sigma_r {} without its NEES-consistency note",
+                l.sigma_r
+            );
+        }
         let cam = &w.sensors.camera;
         assert!(cam.enabled, "{name}");
         assert_eq!((cam.rate_min_hz, cam.rate_max_hz), (5.0, 7.0), "{name}: 5-7 Hz");

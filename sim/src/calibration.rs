@@ -149,6 +149,17 @@ fn drive_run(
     run: UmbRun,
     correction: UmbCorrection,
 ) -> Result<Simulation, SimError> {
+    drive_run_with(world, spec, run, correction, &mut |_| {})
+}
+
+/// [`drive_run`], calling `after_step` after every physics step.
+fn drive_run_with(
+    world: &World,
+    spec: &RobotSpec,
+    run: UmbRun,
+    correction: UmbCorrection,
+    after_step: &mut dyn FnMut(&Simulation),
+) -> Result<Simulation, SimError> {
     let segments = run
         .segments(&spec.geometry, UMB_SIDE_M)
         .map_err(|e| SimError::Robot {
@@ -171,7 +182,13 @@ fn drive_run(
     let script = SegmentScript::new(segments, Vector3::zeros());
     let mut sim = Simulation::new(&run_world)?;
     sim.robots[0].set_script(script.clone());
-    sim.run_until(script.duration_s() + SETTLE_S)?;
+    // The steps of `Simulation::run_until(duration + SETTLE_S)`.
+    let end_ns = crate::scheduler::ns_from_s(script.duration_s() + SETTLE_S);
+    let dt_ns = crate::scheduler::ns_from_s(sim.dt_s());
+    while sim.now_ns() + dt_ns <= end_ns {
+        sim.step()?;
+        after_step(&sim);
+    }
     Ok(sim)
 }
 
@@ -228,6 +245,48 @@ pub struct UmbRunError {
     pub ekf_error: Vector3<f64>,
     /// The robot EKF's covariance `Sigma_pi` at the end of the run.
     pub ekf_covariance: Matrix3<f64>,
+    /// The odometry error over the whole run, sampled after every physics step from the start:
+    /// its sum and sum of squares per component and the number of samples. Fig. 4.14-4.15 fit
+    /// a Gaussian to such a time series ("due to the error being incremental, the Gaussian fit
+    /// is not exact"), so this, pooled over runs, is what Eq. (4.23) summarises.
+    pub odometry_error_over_run: ErrorSeries,
+}
+
+/// Sums of an error time series: `Σ e`, `Σ e²` per component and the sample count.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ErrorSeries {
+    /// `Σ e` per component.
+    pub sum: Vector3<f64>,
+    /// `Σ e²` per component.
+    pub sum_sq: Vector3<f64>,
+    /// Number of samples.
+    pub count: u64,
+}
+
+impl ErrorSeries {
+    fn push(&mut self, e: &Vector3<f64>) {
+        self.sum += e;
+        self.sum_sq += e.component_mul(e);
+        self.count += 1;
+    }
+
+    /// Pools several series into one.
+    pub fn pooled<'a>(series: impl IntoIterator<Item = &'a ErrorSeries>) -> ErrorSeries {
+        series
+            .into_iter()
+            .fold(ErrorSeries::default(), |a, b| ErrorSeries {
+                sum: a.sum + b.sum,
+                sum_sq: a.sum_sq + b.sum_sq,
+                count: a.count + b.count,
+            })
+    }
+
+    /// Standard deviation of the samples per component (about their mean).
+    pub fn std(&self) -> Vector3<f64> {
+        let n = self.count.max(1) as f64;
+        let mean = self.sum / n;
+        (self.sum_sq / n - mean.component_mul(&mean)).map(|v| v.max(0.0).sqrt())
+    }
 }
 
 impl UmbRunError {
@@ -240,6 +299,14 @@ impl UmbRunError {
     }
 }
 
+/// `pose - truth` of the first robot, `[dx_m, dy_m, dpsi_rad]` (heading wrapped).
+fn pose_error(sim: &Simulation, pose: Vector3<f64>) -> Vector3<f64> {
+    let truth = sim.truth().robots[0];
+    let mut e = pose - Vector3::new(truth.position_m.x, truth.position_m.y, truth.yaw_rad);
+    e.z = wrap(e.z);
+    e
+}
+
 /// Drives `runs` with robot `robot_id` of `world` *as configured* (its own UMB correction,
 /// encoder noise, wheel contact and seed) and returns the end-of-run errors: the simulated
 /// counterpart of the thesis' UMB tests against OptiTrack (Fig. 4.12-4.14).
@@ -247,19 +314,16 @@ pub fn umb_run_errors(world: &World, robot_id: u32, runs: &[UmbRun]) -> Result<V
     let spec = find_robot(world, robot_id)?;
     runs.iter()
         .map(|run| {
-            let sim = drive_run(world, spec, *run, spec.umb_correction.clone())?;
-            let truth = sim.truth().robots[0];
-            let true_pose = Vector3::new(truth.position_m.x, truth.position_m.y, truth.yaw_rad);
-            let error = |pose: Vector3<f64>| {
-                let mut e = pose - true_pose;
-                e.z = wrap(e.z);
-                e
-            };
+            let mut series = ErrorSeries::default();
+            let sim = drive_run_with(world, spec, *run, spec.umb_correction.clone(), &mut |sim| {
+                series.push(&pose_error(sim, sim.robots[0].odometry_pose));
+            })?;
             let robot = &sim.robots[0];
             Ok(UmbRunError {
-                odometry_error: error(robot.odometry_pose),
-                ekf_error: error(robot.ekf.pose()),
+                odometry_error: pose_error(&sim, robot.odometry_pose),
+                ekf_error: pose_error(&sim, robot.ekf.pose()),
                 ekf_covariance: robot.ekf.covariance(),
+                odometry_error_over_run: series,
             })
         })
         .collect()

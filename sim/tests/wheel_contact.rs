@@ -5,11 +5,13 @@
 //! Setup: `worlds/umb_calibration.toml`'s robot (Table 4.1 deviations), calibrated with the
 //! Table 4.1 correction, Eq. (4.22) encoder noise on, the contact model on with its defaults;
 //! the six UMB square runs (2 m legs, four 90-degree turns, each wheel as the right wheel, CW and
-//! CCW) on seeds 1-10: 60 end-of-run errors. The defaults were fitted on seeds 1000-1019, so
-//! these seeds are a fresh sample.
+//! CCW) on seeds 1-10: 60 runs. Eq. (4.23) is compared with the standard deviation of the
+//! odometry error sampled over the whole runs (the thesis fits its Gaussian to the error time
+//! series, Fig. 4.15); the EKF's honesty with the errors and covariances at the runs' end. The
+//! defaults were fitted on seeds 1000-1011, so these seeds are a fresh sample.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use sim::calibration::{UMB_SQUARE_RUNS, UmbRunError, umb_run_errors};
+use sim::calibration::{ErrorSeries, UMB_SQUARE_RUNS, UmbRunError, umb_run_errors};
 use worlds::{World, shipped_world_path};
 
 const SEEDS: std::ops::RangeInclusive<u64> = 1..=10;
@@ -18,9 +20,11 @@ const SEEDS: std::ops::RangeInclusive<u64> = 1..=10;
 const SIGMA_Q_POSITION_M: f64 = 0.095;
 const SIGMA_Q_HEADING_RAD: f64 = 0.06;
 
-/// Relative band on the measured spreads. A sample std of 60 draws has a relative standard
-/// error of 1/sqrt(2 * 59) = 9 % (the pooled x-y one 6.5 %); the band is about 2.5 of those,
-/// and the thesis gives its sigmas to one or two digits ("approx.").
+/// Relative band on the measured spreads. The 60 runs' errors are the independent draws: a std
+/// of 60 draws has a relative standard error of 1/sqrt(2 * 59) = 9 % (the pooled x-y one
+/// 6.5 %); the band is about 2.5 of those, and the thesis gives its sigmas to one or two digits
+/// ("approx."). The calibration fits the heading and leaves x-y about 20 % low on its own seeds
+/// (one parameter for three sigmas, see `worlds::DEFAULT_RADIUS_SIGMA`).
 const POSITION_BAND: f64 = 0.2;
 const HEADING_BAND: f64 = 0.25;
 
@@ -84,13 +88,18 @@ fn ekf_ratios(errors: &[UmbRunError]) -> (f64, f64) {
 fn umb_runs_with_contact_wander_drift_as_eq_4_23_and_the_robot_ekf_covers_it() {
     let with = errors(&umb_world(true));
     assert_eq!(with.len(), 60);
-    let (sx, sy, spsi) = (std_of(&with, 0), std_of(&with, 1), std_of(&with, 2));
+    let over_run = ErrorSeries::pooled(with.iter().map(|e| &e.odometry_error_over_run)).std();
+    let (sx, sy, spsi) = (over_run.x, over_run.y, over_run.z);
     let position = ((sx * sx + sy * sy) / 2.0).sqrt();
     let (ratio_position, ratio_heading) = ekf_ratios(&with);
     let nees = with.iter().map(UmbRunError::ekf_nees).sum::<f64>() / with.len() as f64;
     println!(
-        "contact on: odometry error std x {sx:.4} m, y {sy:.4} m (pooled {position:.4} m), heading {spsi:.4} rad; \
-         EKF error / sqrt(trace Sigma): position {ratio_position:.2}, heading {ratio_heading:.2}; mean NEES {nees:.2}"
+        "contact on: odometry error std over the runs x {sx:.4} m, y {sy:.4} m (pooled {position:.4} m), heading {spsi:.4} rad \
+         (at the end x {:.4} m, y {:.4} m, heading {:.4} rad); \
+         EKF error / sqrt(trace Sigma): position {ratio_position:.2}, heading {ratio_heading:.2}; mean NEES {nees:.2}",
+        std_of(&with, 0),
+        std_of(&with, 1),
+        std_of(&with, 2)
     );
     assert!(
         (position / SIGMA_Q_POSITION_M - 1.0).abs() <= POSITION_BAND,

@@ -9,8 +9,13 @@ use mrl_tests::{run, shipped};
 /// Tracking must hold at least this long (s); the thesis held it about 180 s.
 const NOT_LOST_BEFORE_S: f64 = 60.0;
 
+/// The robots drift through the wheel-contact wander calibrated to the heading sigma of
+/// Eq. (4.23) (`worlds::DEFAULT_RADIUS_SIGMA`): on the world's seed 103 the EKF and the PF are
+/// lost at 477.5 s and 478.7 s (EKF 3D RMSE 0.285 m, max 0.72 m); over seeds 1-7 tracking was
+/// lost in five of seven runs, between 275 s and 551 s, later than the thesis' "about three
+/// minutes". With the contact model off the simulated odometry drifts 0.03-0.10 m in 600 s and
+/// the quadrotor is never lost.
 #[test]
-#[ignore = "out of reach: with the wheel-contact wander calibrated to the thesis' Eq. 4.23 UMB errors the robots drift 2-3x more (robot pose RMSE 0.10-0.28 m over 600 s, was 0.03-0.10 m), but the back-and-forth swipe cancels most heading-induced drift and tracking is lost in 1 of 16 seeds only (seed 2 at 471.6 s; seed 103: EKF max error 0.56 m, 3D RMSE 0.207 m, never lost)"]
 fn odometry_only_swipe_loses_the_quadrotor_but_not_before_60_s() {
     let run = run(&shipped("rt_square.toml").unwrap()).unwrap();
     eprintln!("rt_square:\n{}", run.summary.table());

@@ -9,22 +9,27 @@ use crate::field_path::FieldPath;
 /// small contact imperfection but a broken wheel.
 pub const MAX_RADIUS_SIGMA: f64 = 0.2;
 
-/// Default [`WheelContact::radius_sigma`] (1 %), calibrated against Eq. (4.23), the thesis'
-/// measured odometry error of its real robots in the UMB tests against OptiTrack (Fig. 4.14):
-/// with it (and [`DEFAULT_CORRELATION_LENGTH_M`]) the odometry pose error at the end of the six
-/// UMB square runs of `sim::calibration` (2 m squares, four 90-degree turns, 0.1 m/s; the thesis
-/// does not give its squares' size, 2 m is assumed, the 2 x 2 m area of Sec. 10.3), on a robot
-/// calibrated with Table 4.1 and with the Eq. (4.22) encoder noise on, has a spread of
-/// x 0.086 m, y 0.100 m, heading 0.064 rad over 20 seeds x 6 runs (seeds 1000-1019), against
-/// `sigma_Q^n = [0.095 m, 0.095 m, 0.06 rad]`. Without the contact model the same runs give
-/// 0.038 m, 0.038 m, 0.023 rad: white encoder noise alone is far too little. The test
-/// `sim/tests/wheel_contact.rs` re-measures it on other seeds. The rt_* outcomes played no part.
+/// Default [`WheelContact::radius_sigma`] (1.8 %), calibrated against Eq. (4.23), the thesis'
+/// measured odometry error of its real robots in the UMB tests against OptiTrack (Fig. 4.14).
+/// The thesis fits a Gaussian to the error *time series* of those runs (Fig. 4.15: "due to the
+/// error being incremental, the Gaussian fit is not exact"), so the calibration uses the same
+/// statistic: the standard deviation of the odometry pose error sampled over the whole of the
+/// six UMB square runs of `sim::calibration` (2 m squares, four 90-degree turns, 0.1 m/s; the
+/// thesis does not give its squares' size, 2 m is assumed, the 2 x 2 m area of Sec. 10.3), on a
+/// robot calibrated with Table 4.1 and with the Eq. (4.22) encoder noise on.
 ///
-/// The thesis fits its Gaussian to the error over the whole UMB run ("due to the error being
-/// incremental, the Gaussian fit is not exact", Fig. 4.15); the spread at the end of a run, used
-/// here, is the larger of the two readings, so this is the drift of an imperfect but not a bad
-/// floor.
-pub const DEFAULT_RADIUS_SIGMA: f64 = 0.010;
+/// One parameter cannot match all three sigmas (this model's heading-to-position ratio is
+/// higher than the thesis' 0.06 / 0.095): it is fitted to the heading, 0.06 rad, because the
+/// heading error is what makes the position drift grow on long paths. Over 12 seeds x 6 runs
+/// (seeds 1000-1011) the runs then give x 0.077 m, y 0.071 m, heading 0.061 rad (the position
+/// about 22 % below the thesis' 0.095 m; the spread at the runs' end is 0.117 m, 0.118 m,
+/// 0.087 rad). Two other readings, measured on the same runs: matching the end-of-run spread
+/// to Eq. (4.23) gives 1.0 % (half the drift); the least-squares compromise over the three
+/// log ratios gives 2.1 % (heading 18 % high). Without the contact model the runs end with
+/// 0.038 m, 0.038 m, 0.023 rad: white encoder noise alone is far too little. The test
+/// `sim/tests/wheel_contact.rs` re-measures it on other seeds; `sim/examples/umb_sweep.rs` is the
+/// sweep. The rt_* outcomes played no part in the choice.
+pub const DEFAULT_RADIUS_SIGMA: f64 = 0.018;
 
 /// Default [`WheelContact::correlation_length_m`]: 0.3 m (chosen, see the field doc). With
 /// independent wheels the ratio of heading to position error hardly depends on it below 1 m
@@ -60,7 +65,7 @@ pub const DEFAULT_CORRELATION_LENGTH_M: f64 = 0.3;
 /// ```toml
 /// [robot_defaults.wheel_contact]
 /// enabled = true
-/// radius_sigma = 0.010
+/// radius_sigma = 0.021
 /// correlation_length_m = 0.3
 /// ```
 #[derive(Debug, Clone, PartialEq, Deserialize)]

@@ -1,0 +1,60 @@
+//! The wheel-contact calibration sweep behind `worlds::DEFAULT_RADIUS_SIGMA`: for each
+//! `radius_sigma` given, the six UMB square runs on seeds 1000-1011 of the umb_calibration robot
+//! (Table 4.1 corrected, encoder noise on) and the odometry error's standard deviation over the
+//! runs (the statistic of Eq. 4.23) and at their end:
+//! `cargo run --release -p sim --example umb_sweep -- 0.01 0.018 0.021`.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+use sim::calibration::{ErrorSeries, UMB_SQUARE_RUNS, umb_run_errors};
+use worlds::{World, shipped_world_path};
+
+fn main() {
+    let sigmas: Vec<f64> = std::env::args().skip(1).map(|a| a.parse().unwrap()).collect();
+    for sigma in sigmas {
+        let mut world = World::from_file(shipped_world_path("umb_calibration.toml")).unwrap();
+        world.sensors.encoder.noise = true;
+        let robot = &mut world.robots[0];
+        robot.umb_correction = robots::UmbCorrection {
+            c_umb: robot.deviations.diameter_factor,
+            e_b: robot.deviations.arm_factor,
+        };
+        robot.wheel_contact.enabled = sigma > 0.0;
+        if sigma > 0.0 {
+            robot.wheel_contact.radius_sigma = sigma;
+        }
+        let seeds: Vec<u64> = (1000..1012).collect();
+        let all: Vec<_> = std::thread::scope(|sc| {
+            let hs: Vec<_> = seeds
+                .chunks(6)
+                .map(|ch| {
+                    let w = world.clone();
+                    sc.spawn(move || {
+                        let mut out = vec![];
+                        for &s in ch {
+                            let mut w = w.clone();
+                            w.settings.seed = s;
+                            out.extend(umb_run_errors(&w, 1, &UMB_SQUARE_RUNS).unwrap());
+                        }
+                        out
+                    })
+                })
+                .collect();
+            hs.into_iter().flat_map(|h| h.join().unwrap()).collect()
+        });
+        let pooled = ErrorSeries::pooled(all.iter().map(|e| &e.odometry_error_over_run));
+        let n = all.len() as f64;
+        let end = |k: usize| {
+            let m = all.iter().map(|e| e.odometry_error[k]).sum::<f64>() / n;
+            (all.iter().map(|e| (e.odometry_error[k] - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+        };
+        let s = pooled.std();
+        println!(
+            "radius_sigma {sigma}: over-run std x {:.3} y {:.3} psi {:.3} | end std x {:.3} y {:.3} psi {:.3}",
+            s.x,
+            s.y,
+            s.z,
+            end(0),
+            end(1),
+            end(2)
+        );
+    }
+}

@@ -4,7 +4,7 @@
 //! runs (the statistic of Eq. 4.23) and at their end:
 //! `cargo run --release -p sim --example umb_sweep -- 0.01 0.018 0.021`.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
-use sim::calibration::{ErrorSeries, UMB_SQUARE_RUNS, umb_run_errors};
+use sim::calibration::{ErrorSeries, UMB_SQUARE_RUNS, umb_run_errors_over_seeds};
 use worlds::{World, shipped_world_path};
 
 fn main() {
@@ -22,24 +22,7 @@ fn main() {
             robot.wheel_contact.radius_sigma = sigma;
         }
         let seeds: Vec<u64> = (1000..1012).collect();
-        let all: Vec<_> = std::thread::scope(|sc| {
-            let hs: Vec<_> = seeds
-                .chunks(6)
-                .map(|ch| {
-                    let w = world.clone();
-                    sc.spawn(move || {
-                        let mut out = vec![];
-                        for &s in ch {
-                            let mut w = w.clone();
-                            w.settings.seed = s;
-                            out.extend(umb_run_errors(&w, 1, &UMB_SQUARE_RUNS).unwrap());
-                        }
-                        out
-                    })
-                })
-                .collect();
-            hs.into_iter().flat_map(|h| h.join().unwrap()).collect()
-        });
+        let all = umb_run_errors_over_seeds(&world, 1, &UMB_SQUARE_RUNS, &seeds).unwrap();
         let pooled = ErrorSeries::pooled(all.iter().map(|e| &e.odometry_error_over_run));
         let n = all.len() as f64;
         let end = |k: usize| {

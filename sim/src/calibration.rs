@@ -329,6 +329,40 @@ pub fn umb_run_errors(world: &World, robot_id: u32, runs: &[UmbRun]) -> Result<V
         .collect()
 }
 
+/// [`umb_run_errors`] for every seed of `seeds` (the world's seed replaced), in seed order, the
+/// seeds split over two threads.
+pub fn umb_run_errors_over_seeds(
+    world: &World,
+    robot_id: u32,
+    runs: &[UmbRun],
+    seeds: &[u64],
+) -> Result<Vec<UmbRunError>, SimError> {
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = seeds
+            .chunks(seeds.len().div_ceil(2).max(1))
+            .map(|chunk| {
+                scope.spawn(move || -> Result<Vec<UmbRunError>, SimError> {
+                    let mut out = Vec::new();
+                    for &seed in chunk {
+                        let mut w = world.clone();
+                        w.settings.seed = seed;
+                        out.extend(umb_run_errors(&w, robot_id, runs)?);
+                    }
+                    Ok(out)
+                })
+            })
+            .collect();
+        let mut all = Vec::new();
+        for h in handles {
+            let part = h
+                .join()
+                .map_err(|_| SimError::World("a UMB run thread panicked".into()))??;
+            all.extend(part);
+        }
+        Ok(all)
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

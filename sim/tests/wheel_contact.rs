@@ -11,7 +11,9 @@
 //! defaults were fitted on seeds 1000-1011, so these seeds are a fresh sample.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use sim::calibration::{ErrorSeries, UMB_SQUARE_RUNS, UmbRunError, umb_run_errors};
+use sim::calibration::{
+    ErrorSeries, UMB_SQUARE_RUNS, UmbRunError, umb_run_errors, umb_run_errors_over_seeds,
+};
 use worlds::{World, shipped_world_path};
 
 const SEEDS: std::ops::RangeInclusive<u64> = 1..=10;
@@ -40,26 +42,10 @@ fn umb_world(contact: bool) -> World {
     world
 }
 
-/// The end-of-run errors of all seeds, two seeds at a time.
+/// The errors of all seeds' runs.
 fn errors(world: &World) -> Vec<UmbRunError> {
     let seeds: Vec<u64> = SEEDS.collect();
-    std::thread::scope(|scope| {
-        let handles: Vec<_> = seeds
-            .chunks(seeds.len().div_ceil(2))
-            .map(|chunk| {
-                scope.spawn(move || {
-                    let mut out = Vec::new();
-                    for &seed in chunk {
-                        let mut w = world.clone();
-                        w.settings.seed = seed;
-                        out.extend(umb_run_errors(&w, 1, &UMB_SQUARE_RUNS).unwrap());
-                    }
-                    out
-                })
-            })
-            .collect();
-        handles.into_iter().flat_map(|h| h.join().unwrap()).collect()
-    })
+    umb_run_errors_over_seeds(world, 1, &UMB_SQUARE_RUNS, &seeds).unwrap()
 }
 
 /// Sample standard deviation of component `k` of the odometry errors.

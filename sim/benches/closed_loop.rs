@@ -22,14 +22,14 @@
 //! thread runs on the second core); the recording's cost is the ratio of the two minus one.
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
 
+mod support;
+
 use std::hint::black_box;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use recordings::{McapConfig, RerunOutput};
 use sim::Simulation;
-use sim::record::{RecordOptions, RunRecorder, RunSettings, run_header};
 use worlds::World;
 
 /// Simulated seconds per criterion iteration.
@@ -127,40 +127,6 @@ fn closed_loop(c: &mut Criterion) {
     g.finish();
 }
 
-/// The whole run of `world` (its `duration_s`), recorded to files in `dir` when
-/// `record`, as `mrl run` runs them; the wall time from before the recorder starts to after
-/// it finishes (the simulation is built outside the timed part).
-fn timed_run(world: &World, toml: &str, dir: &std::path::Path, record: bool) -> Duration {
-    let mut sim = Simulation::with_mrl_input_log(world, record).unwrap();
-    let steps = (world.settings.duration_s / sim.dt_s()).round() as u64;
-    let started = Instant::now();
-    let mut recorder = record.then(|| {
-        let settings = RunSettings::new(
-            "rt_circle.toml",
-            toml,
-            world,
-            sim.mrl.as_ref().map(|n| n.config()),
-        );
-        let header = run_header(&sim, settings.to_json());
-        let options = RecordOptions {
-            mcap_path: Some(dir.join("run.mcap")),
-            rerun: Some(RerunOutput::File(dir.join("run.rrd"))),
-            mcap: McapConfig::default(),
-        };
-        RunRecorder::start(&mut sim, header, &options).unwrap()
-    });
-    for _ in 0..steps {
-        sim.step().unwrap();
-        if let Some(r) = recorder.as_mut() {
-            r.record(&mut sim).unwrap();
-        }
-    }
-    if let Some(r) = recorder {
-        black_box(r.finish("run finished").unwrap());
-    }
-    started.elapsed()
-}
-
 fn recording(c: &mut Criterion) {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../worlds/rt_circle.toml");
     let toml = std::fs::read_to_string(&path).unwrap();
@@ -174,7 +140,11 @@ fn recording(c: &mut Criterion) {
     ));
     for (name, record) in [("rt_circle_bare", false), ("rt_circle_recorded", true)] {
         g.bench_function(name, |b| {
-            b.iter_custom(|iters| (0..iters).map(|_| timed_run(&world, &toml, &dir, record)).sum())
+            b.iter_custom(|iters| {
+                (0..iters)
+                    .map(|_| support::timed_run(&world, &toml, &dir, record))
+                    .sum()
+            })
         });
     }
     g.finish();

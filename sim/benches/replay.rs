@@ -16,42 +16,22 @@
 //! whole `mrl replay` command).
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
 
+mod support;
+
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use recordings::{McapConfig, McapReader, Records, RerunOutput};
-use sim::Simulation;
+use recordings::{McapReader, Records};
 use sim::cli::replay::replay;
 use sim::mrl::EstimatorKind;
-use sim::record::{RecordOptions, RunRecorder, RunSettings, run_header};
+use sim::record::RunSettings;
 use worlds::World;
 
 /// The whole recorded run of `world` into `dir`, as `mrl run` does it; its wall time.
 fn recorded_run(world: &World, toml: &str, dir: &Path) -> Duration {
-    let mut sim = Simulation::with_mrl_input_log(world, true).unwrap();
-    let steps = (world.settings.duration_s / sim.dt_s()).round() as u64;
-    let started = Instant::now();
-    let settings = RunSettings::new(
-        "rt_circle.toml",
-        toml,
-        world,
-        sim.mrl.as_ref().map(|n| n.config()),
-    );
-    let header = run_header(&sim, settings.to_json());
-    let options = RecordOptions {
-        mcap_path: Some(dir.join("run.mcap")),
-        rerun: Some(RerunOutput::File(dir.join("run.rrd"))),
-        mcap: McapConfig::default(),
-    };
-    let mut recorder = RunRecorder::start(&mut sim, header, &options).unwrap();
-    for _ in 0..steps {
-        sim.step().unwrap();
-        recorder.record(&mut sim).unwrap();
-    }
-    black_box(recorder.finish("run finished").unwrap());
-    started.elapsed()
+    support::timed_run(world, toml, dir, true)
 }
 
 fn bench(c: &mut Criterion) {

@@ -1,0 +1,43 @@
+//! What the benches share: a whole `mrl run`-like run of a world, recorded or bare.
+
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+use recordings::{McapConfig, RerunOutput};
+use sim::Simulation;
+use sim::record::{RecordOptions, RunRecorder, RunSettings, run_header};
+use worlds::World;
+
+/// The whole run of `world` (its `duration_s`), recorded to files in `dir` when
+/// `record`, as `mrl run` runs them; the wall time from before the recorder starts to after
+/// it finishes (the simulation is built outside the timed part).
+pub fn timed_run(world: &World, toml: &str, dir: &std::path::Path, record: bool) -> Duration {
+    let mut sim = Simulation::with_mrl_input_log(world, record).unwrap();
+    let steps = (world.settings.duration_s / sim.dt_s()).round() as u64;
+    let started = Instant::now();
+    let mut recorder = record.then(|| {
+        let settings = RunSettings::new(
+            "rt_circle.toml",
+            toml,
+            world,
+            sim.mrl.as_ref().map(|n| n.config()),
+        );
+        let header = run_header(&sim, settings.to_json());
+        let options = RecordOptions {
+            mcap_path: Some(dir.join("run.mcap")),
+            rerun: Some(RerunOutput::File(dir.join("run.rrd"))),
+            mcap: McapConfig::default(),
+        };
+        RunRecorder::start(&mut sim, header, &options).unwrap()
+    });
+    for _ in 0..steps {
+        sim.step().unwrap();
+        if let Some(r) = recorder.as_mut() {
+            r.record(&mut sim).unwrap();
+        }
+    }
+    if let Some(r) = recorder {
+        black_box(r.finish("run finished").unwrap());
+    }
+    started.elapsed()
+}

@@ -76,3 +76,36 @@ fn mrl_calibrate_prints_the_factors_and_check_rejects_bad_worlds() {
         assert!(!err.contains("panicked"), "{err}");
     }
 }
+
+#[test]
+fn check_reports_every_bad_world_not_only_the_first() {
+    let mrl = env!("CARGO_BIN_EXE_mrl");
+    let bad = shipped_world_path("tests/bad");
+    let (a, b) = (bad.join("unknown_field.toml"), bad.join("triangle.toml"));
+    let good = shipped_world_path("hover.toml");
+    let out = std::process::Command::new(mrl)
+        .args([
+            "check",
+            &a.to_string_lossy(),
+            &good.to_string_lossy(),
+            &b.to_string_lossy(),
+        ])
+        .output()
+        .unwrap();
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    let lines: Vec<&str> = stderr.trim().lines().collect();
+    assert_eq!(lines.len(), 2, "one line per bad file: {stderr}");
+    assert!(
+        lines[0].contains("unknown_field.toml") && lines[0].contains("robot[2].chassis.mass"),
+        "{stderr}"
+    );
+    assert!(
+        lines[1].contains("triangle.toml") && lines[1].contains("formation.l23_m"),
+        "{stderr}"
+    );
+    assert!(stdout.contains("hover.toml: ok (3 robots"), "{stdout}");
+}

@@ -48,7 +48,7 @@ pub enum Command {
     Report(report::ReportArgs),
     /// Re-runs the MRL estimators offline on a recording's measurements (no physics).
     Replay(replay::ReplayArgs),
-    /// Validates world files; exits non-zero on the first bad one.
+    /// Validates world files: one line per file, exit code 2 if any is bad.
     Check(check::CheckArgs),
     /// UMB calibration of a robot in simulation (Sec. 4.1).
     Calibrate(calibrate::CalibrateArgs),

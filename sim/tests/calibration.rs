@@ -109,3 +109,36 @@ fn check_reports_every_bad_world_not_only_the_first() {
     );
     assert!(stdout.contains("hover.toml: ok (3 robots"), "{stdout}");
 }
+
+#[test]
+fn check_of_a_directory_validates_its_world_files_and_skips_cargo_toml() {
+    let mrl = env!("CARGO_BIN_EXE_mrl");
+    let dir = shipped_world_path("hover.toml").parent().unwrap().to_path_buf();
+    let out = std::process::Command::new(mrl)
+        .args(["check", &dir.to_string_lossy()])
+        .output()
+        .unwrap();
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(out.status.success(), "{stderr}");
+    let shipped = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| {
+            let name = e.file_name().to_string_lossy().to_string();
+            name.ends_with(".toml") && name != "Cargo.toml"
+        })
+        .count();
+    assert!(shipped >= 11, "{shipped} world files");
+    assert_eq!(
+        stdout.lines().filter(|l| l.contains(": ok (")).count(),
+        shipped,
+        "{stdout}"
+    );
+    assert!(
+        !stdout.contains("Cargo.toml") && stderr.is_empty(),
+        "{stdout}{stderr}"
+    );
+}

@@ -7,7 +7,7 @@ use super::{CliError, bad_input};
 /// Arguments of `mrl check`.
 #[derive(Debug, clap::Args)]
 pub struct CheckArgs {
-    /// World files to validate.
+    /// World files to validate; a directory stands for every `*.toml` in it but `Cargo.toml`.
     #[arg(required = true)]
     pub worlds: Vec<PathBuf>,
 }
@@ -16,8 +16,33 @@ pub struct CheckArgs {
 /// bad one on stderr (`mrl: FILE:LINE:COLUMN: field: message`, the last one through the
 /// caller's error path), so one call reports every broken file. Exit code 2 if any is bad.
 pub fn run(args: &CheckArgs) -> Result<(), CliError> {
-    let mut errors = Vec::new();
+    let mut files = Vec::new();
     for path in &args.worlds {
+        if path.is_dir() {
+            let entries = std::fs::read_dir(path)
+                .map_err(|e| bad_input(anyhow::anyhow!("cannot read {}: {e}", path.display())))?;
+            let mut in_dir: Vec<PathBuf> = entries
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| {
+                    p.is_file()
+                        && p.extension().is_some_and(|x| x == "toml")
+                        && p.file_name().is_some_and(|n| n != "Cargo.toml")
+                })
+                .collect();
+            in_dir.sort();
+            if in_dir.is_empty() {
+                return Err(bad_input(anyhow::anyhow!(
+                    "{}: no world files (*.toml) in it",
+                    path.display()
+                )));
+            }
+            files.extend(in_dir);
+        } else {
+            files.push(path.clone());
+        }
+    }
+    let mut errors = Vec::new();
+    for path in &files {
         match worlds::World::from_file(path) {
             Ok(world) => {
                 let n = world.robots.len();

@@ -17,7 +17,7 @@
 //!   solvability, NEES, NIS of the step) and the formation controller's state;
 //! * each fresh LRF scan, at most at `scan_rate_hz` per robot;
 //! * each camera range as it comes (with the station as the robot estimates it);
-//! * at `map_rate_hz`: a 41 x 41 solvability slice (`exact` method, Ch. 7) of the chosen triad
+//! * at `map_rate_hz`: a 29 x 29 solvability slice (`exact` method, Ch. 7) of the chosen triad
 //!   at the quadrotor estimate's height, computed on the writer thread;
 //! * events as they happen: initialisation, triad switches, failed fixes, gated updates, PF
 //!   re-initialisations, estimators losing and regaining the track, camera dropouts and the
@@ -65,8 +65,9 @@ use crate::robot::wrap;
 use crate::scheduler::{Periodic, ns_from_s, s_from_ns};
 use crate::sensors::{CameraEvent, CameraOutcome};
 
-/// Cells per side of the recorded solvability slice.
-pub const SLICE_CELLS: u32 = 41;
+/// Cells per side of the recorded solvability slice: 29 x 29 at the default 2 Hz costs the
+/// writer thread what 41 x 41 at 1 Hz did (`exact` at 841 cells, about 0.2 ms a slice).
+pub const SLICE_CELLS: u32 = 29;
 /// The slice spans at least this far from the triad's centre, m.
 pub const SLICE_MIN_HALF_WIDTH_M: f64 = 1.5;
 /// Batches (one per physics step) the queue to the writer thread holds before the run waits.

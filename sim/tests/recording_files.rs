@@ -119,11 +119,11 @@ fn mcap_message_counts_match_the_frames_of_the_run_and_every_message_decodes() {
         assert_eq!(count(topic), run.frames(kind), "{topic} against {kind} frames");
     }
     // Truth at every MRL step; robot estimates of 3 robots at 50 Hz over [0, 10] s; a
-    // solvability slice per second once the MRL runs.
+    // solvability slice every half second (the default 2 Hz) once the MRL runs.
     assert_eq!(count("/truth/state"), mrl_steps);
     assert_eq!(count("/robots/estimate"), 3 * 501);
     assert!(
-        (9..=11).contains(&count("/solvability")),
+        (19..=21).contains(&count("/solvability")),
         "{} slices",
         count("/solvability")
     );

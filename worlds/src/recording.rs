@@ -19,7 +19,7 @@ pub struct Recording {
     pub state_rate_hz: f64,
     /// Rate of LRF scans (at most the LRF's rate) [Hz]. Default 10.
     pub scan_rate_hz: f64,
-    /// Rate of solvability maps [Hz]. Default 1.
+    /// Rate of solvability maps [Hz]. Default 2 ("refreshed at a few Hz").
     pub map_rate_hz: f64,
 }
 
@@ -31,7 +31,7 @@ impl Default for Recording {
             output_dir: "recordings/out".to_owned(),
             state_rate_hz: 50.0,
             scan_rate_hz: 10.0,
-            map_rate_hz: 1.0,
+            map_rate_hz: 2.0,
         }
     }
 }

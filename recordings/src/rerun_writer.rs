@@ -914,11 +914,7 @@ impl FrameSink for RerunWriter {
     fn write_solvability(&mut self, frame: &SolvabilitySliceFrame) -> Result<(), RecordingError> {
         self.rec()?;
         frame.validate(&self.header)?;
-        let data: Vec<u8> = frame
-            .values
-            .iter()
-            .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)
-            .collect();
+        let data = grid_image_top_row_first(frame);
         let format =
             ImageFormat::from_color_model([frame.columns, frame.rows], ColorModel::L, ChannelDatatype::U8);
         let grid = GridMap::new(data, format, frame.cell_size_m as f32)
@@ -968,5 +964,44 @@ impl FrameSink for RerunWriter {
         rec.finalize_deferred_sinks();
         drop(rec);
         flushed
+    }
+}
+
+/// The slice as `GridMap` image bytes (solvability 0-1 as 0-255). The slice's rows run from its
+/// origin (lowest y) upwards, as in `foxglove.Grid` and ROS maps; a Rerun image buffer is read
+/// top row first, with the translation at its lower-left corner, so the rows go in reverse
+/// (as Rerun's own ROS `OccupancyGrid` importer does).
+fn grid_image_top_row_first(frame: &SolvabilitySliceFrame) -> Vec<u8> {
+    let columns = frame.columns as usize;
+    if columns == 0 {
+        return Vec::new();
+    }
+    frame
+        .values
+        .chunks(columns)
+        .rev()
+        .flatten()
+        .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)
+        .collect()
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+mod grid_tests {
+    use super::*;
+
+    #[test]
+    fn grid_image_puts_the_slice_highest_row_first() {
+        // 3 columns, 2 rows: row 0 (lowest y) all 0, row 1 (highest y) 1, 0.5, 0.
+        let frame = SolvabilitySliceFrame {
+            t_ns: 0,
+            z_m: 1.0,
+            origin_m: [-1.0, -1.0],
+            cell_size_m: 0.5,
+            columns: 3,
+            rows: 2,
+            values: vec![0.0, 0.0, 0.0, 1.0, 0.5, 0.0],
+        };
+        assert_eq!(grid_image_top_row_first(&frame), vec![255, 128, 0, 0, 0, 0]);
     }
 }

@@ -1,9 +1,10 @@
 //! Criterion bench of one scan-to-map match: a 667-beam, 240 deg scan (0.36 deg steps) against 20 wall
-//! segments, seeded 0.2 m / 10 deg off. Needs `[[bench]] name = "scan_match" harness = false` and
-//! criterion in the dev-dependencies of `robots`.
+//! segments, seeded 0.2 m / 10 deg off (the full gate schedule), and seeded as the closed loop does,
+//! about 1 cm off with the seed's covariance (`match_scan_near`). Needs `[[bench]] name =
+//! "scan_match" harness = false` and criterion in the dev-dependencies of `robots`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use nalgebra::{Vector2, Vector3};
+use nalgebra::{Matrix3, Vector2, Vector3};
 use robots::scan_match::{LrfScan, ScanMatchConfig, ScanMatcher, Segment};
 use std::f64::consts::PI;
 use std::hint::black_box;
@@ -80,6 +81,15 @@ fn bench_scan_match(c: &mut Criterion) {
     assert!(check.is_ok(), "the benched match must succeed: {check:?}");
     c.bench_function("scan_match_667_beams_20_segments", |b| {
         b.iter(|| black_box(matcher.match_scan(black_box(&scan), black_box(&seed))))
+    });
+    // The closed loop's case: the robot EKF's prediction, about 1 cm and 0.3 deg off, with its
+    // covariance (`match_scan_near` starts the gate at 4 sigma instead of 1 m).
+    let tracked = truth + Vector3::new(0.008, -0.006, 0.3f64.to_radians());
+    let cov = Matrix3::from_diagonal(&Vector3::new(1e-4, 1e-4, 0.3f64.to_radians().powi(2)));
+    let check = matcher.match_scan_near(&scan, &tracked, &cov);
+    assert!(check.is_ok(), "the benched match must succeed: {check:?}");
+    c.bench_function("scan_match_near_667_beams_20_segments", |b| {
+        b.iter(|| black_box(matcher.match_scan_near(black_box(&scan), black_box(&tracked), black_box(&cov))))
     });
 }
 

@@ -126,6 +126,9 @@ pub struct ScanMatchConfig {
     pub max_jump_m: f64,
     /// Largest accepted yaw difference between the matched pose and the seed [rad].
     pub max_jump_rad: f64,
+    /// [`ScanMatcher::match_scan_near`]: the first gate covers this many sigmas of the seed's
+    /// uncertainty (its position plus its yaw times the farthest return).
+    pub seed_gate_sigmas: f64,
 }
 
 impl Default for ScanMatchConfig {
@@ -151,6 +154,7 @@ impl Default for ScanMatchConfig {
             max_see_through_fraction: 0.05,
             max_jump_m: 0.5,
             max_jump_rad: 0.35,
+            seed_gate_sigmas: 4.0,
         }
     }
 }
@@ -173,6 +177,7 @@ impl ScanMatchConfig {
             ("max_rms_residual_m", self.max_rms_residual_m),
             ("max_jump_m", self.max_jump_m),
             ("max_jump_rad", self.max_jump_rad),
+            ("seed_gate_sigmas", self.seed_gate_sigmas),
         ];
         for (field, value) in positive {
             if !(value.is_finite() && value > 0.0) {
@@ -408,6 +413,56 @@ impl ScanMatcher {
     /// estimate) and returns `p_i^r` with its covariance, or [`RobotsError::ScanRejected`] when the
     /// scan is empty, fits poorly, or lands too far from the seed.
     pub fn match_scan(&mut self, scan: &LrfScan<'_>, seed: &Vector3<f64>) -> Result<ScanMatch, RobotsError> {
+        self.match_from_gate(scan, seed, self.config.initial_gate_m)
+    }
+
+    /// [`Self::match_scan`] for a seed whose uncertainty is known, `seed_cov` over (x, y, yaw) (a
+    /// filter's prediction): the association gate starts at
+    /// `seed_gate_sigmas * (sqrt(var_x + var_y) + r_max sqrt(var_yaw))`, within
+    /// `[final_gate_m, initial_gate_m]`, where `r_max` is the farthest return from the robot,
+    /// instead of at `initial_gate_m`. A well-tracked robot so needs one or two Gauss-Newton
+    /// iterations instead of the seven the full gate schedule takes to shrink. If that match is
+    /// rejected (the filter was overconfident), the full schedule of [`Self::match_scan`] runs.
+    pub fn match_scan_near(
+        &mut self,
+        scan: &LrfScan<'_>,
+        seed: &Vector3<f64>,
+        seed_cov: &Matrix3<f64>,
+    ) -> Result<ScanMatch, RobotsError> {
+        let (sigmas, final_gate, initial_gate) = (
+            self.config.seed_gate_sigmas,
+            self.config.final_gate_m,
+            self.config.initial_gate_m,
+        );
+        let (vx, vy, vyaw) = (seed_cov[(0, 0)], seed_cov[(1, 1)], seed_cov[(2, 2)]);
+        if !(vx.is_finite() && vy.is_finite() && vyaw.is_finite()) || vx < 0.0 || vy < 0.0 || vyaw < 0.0 {
+            return self.match_scan(scan, seed);
+        }
+        // The farthest return from the robot origin, bounded by sensor offset + range.
+        let (min_r, max_r) = (self.config.min_range_m, self.config.max_range_m);
+        let r_max = scan
+            .ranges_m
+            .iter()
+            .flatten()
+            .filter(|r| r.is_finite() && **r >= min_r && **r <= max_r)
+            .fold(0.0, |a: f64, r| a.max(*r))
+            + scan.sensor_in_robot.xy().norm();
+        let reach = sigmas * ((vx + vy).sqrt() + r_max * vyaw.sqrt());
+        let gate = reach.clamp(final_gate, initial_gate);
+        let first = self.match_from_gate(scan, seed, gate);
+        if first.is_err() && gate < initial_gate {
+            return self.match_scan(scan, seed);
+        }
+        first
+    }
+
+    /// The match with the association gate starting at `initial_gate`.
+    fn match_from_gate(
+        &mut self,
+        scan: &LrfScan<'_>,
+        seed: &Vector3<f64>,
+        initial_gate: f64,
+    ) -> Result<ScanMatch, RobotsError> {
         let reject = |reason| RobotsError::ScanRejected { reason };
         if !seed.iter().all(|v| v.is_finite())
             || !scan.first_angle_rad.is_finite()
@@ -434,7 +489,7 @@ impl ScanMatcher {
         ));
         let seed = Vector3::new(seed.x, seed.y, wrap_angle(seed.z));
         let mut pose = seed;
-        let mut gate = cfg.initial_gate_m;
+        let mut gate = initial_gate;
         let mut converged = false;
         let mut iterations = 0;
         while iterations < cfg.max_iterations {

@@ -468,3 +468,63 @@ fn timing_of_one_667_beam_match() {
         iterations as f64 / (rounds * scans.len()) as f64
     );
 }
+
+/// A well-tracked seed (1 cm, 0.3 deg off, covariance to match): the gate starts near its final
+/// width, so the match takes a fraction of the full schedule's iterations and lands where the full
+/// schedule does.
+#[test]
+fn seed_covariance_gate_converges_in_few_iterations_to_the_full_schedules_pose() {
+    let walls = l_corridor();
+    let mut matcher = ScanMatcher::new(ScanMatchConfig::default(), &walls).unwrap();
+    let mut rng = TestRng::new(11);
+    let truth = Vector3::new(5.0, 0.0, 0.3);
+    let ranges = synth_scan(&walls, &truth, 0.01, &mut rng);
+    let seed = truth + Vector3::new(0.008, -0.006, 0.3f64.to_radians());
+    let cov = Matrix3::from_diagonal(&Vector3::new(1e-4, 1e-4, (0.3f64.to_radians()).powi(2)));
+    let full = matcher.match_scan(&scan(&ranges), &seed).unwrap();
+    let near = matcher.match_scan_near(&scan(&ranges), &seed, &cov).unwrap();
+    println!(
+        "full schedule {} iterations, seeded gate {}",
+        full.iterations, near.iterations
+    );
+    assert!(
+        full.iterations >= 7,
+        "full schedule {} iterations",
+        full.iterations
+    );
+    assert!(near.iterations <= 3, "seeded gate {} iterations", near.iterations);
+    let d = near.pose - full.pose;
+    assert!(d.xy().norm() < 1e-6 && d.z.abs() < 1e-7, "poses differ by {d:?}");
+    assert!((near.covariance - full.covariance).norm() < 1e-6 * full.covariance.norm());
+}
+
+/// An overconfident seed (0.41 m and 5 deg off across the corridor, claiming 1 mm): with the gate
+/// at its final 0.1 m from the start the match is rejected, and the full schedule takes over, so
+/// the call still succeeds with the full schedule's match. (The matcher is robust: from 0.3 m and
+/// 18 deg off in the corridor's axis the 0.1 m gate alone still finds the pose.)
+#[test]
+fn overconfident_seed_covariance_falls_back_to_the_full_schedule() {
+    const SEED_DX: f64 = 0.1;
+    const SEED_DY: f64 = 0.4;
+    const SEED_DYAW_DEG: f64 = 5.0;
+    let walls = l_corridor();
+    let mut matcher = ScanMatcher::new(ScanMatchConfig::default(), &walls).unwrap();
+    let mut rng = TestRng::new(12);
+    let truth = Vector3::new(5.0, 0.0, 0.3);
+    let ranges = synth_scan(&walls, &truth, 0.01, &mut rng);
+    let seed = truth + Vector3::new(SEED_DX, SEED_DY, SEED_DYAW_DEG.to_radians());
+    let cov = Matrix3::from_diagonal(&Vector3::new(1e-6, 1e-6, 1e-8));
+    let tight = ScanMatchConfig {
+        initial_gate_m: 0.1,
+        ..ScanMatchConfig::default()
+    };
+    let mut tight_only = ScanMatcher::new(tight, &walls).unwrap();
+    assert!(
+        tight_only.match_scan(&scan(&ranges), &seed).is_err(),
+        "the premise: a 0.1 m gate alone cannot match from this seed"
+    );
+    let near = matcher.match_scan_near(&scan(&ranges), &seed, &cov).unwrap();
+    let full = matcher.match_scan(&scan(&ranges), &seed).unwrap();
+    assert_eq!(near, full, "the fallback is the full schedule's match");
+    assert!((near.pose.xy() - truth.xy()).norm() < 0.02);
+}

@@ -106,10 +106,11 @@ impl Perception {
             .scan(physics, robot.body, &truth, &mut unit.rng, &mut unit.scan);
         unit.fresh = true;
         unit.stats.scans += 1;
-        match unit
-            .matcher
-            .match_scan(&unit.scan.as_lrf_scan(), &robot.ekf.pose())
-        {
+        match unit.matcher.match_scan_near(
+            &unit.scan.as_lrf_scan(),
+            &robot.ekf.pose(),
+            &robot.ekf.covariance(),
+        ) {
             Ok(found) => match robot.update_scan_match(&found)? {
                 robots::robot_ekf::UpdateOutcome::Gated { .. } => unit.stats.gated += 1,
                 _ => unit.stats.fused += 1,

@@ -99,6 +99,10 @@ impl Default for ParticleFilterConfig {
 /// Prediction (Alg. 4 step 5) moves every particle by `g` without noise and
 /// accumulates the process covariance `R_t` until the next update, so several
 /// predictions between two fixes are handled exactly (`R_t` is then the sum).
+/// Under Eq. (5.4) `g` shifts every particle by the same `u_t dt`, so the shift
+/// is kept as one offset and written into the particles by the next update: a
+/// prediction costs O(1), not O(M) (the MRL predicts at 100 Hz and updates at
+/// the 5-7 Hz of the fixes).
 /// The belief between updates is the particle cloud convolved with
 /// `N(0, R_t)`; [`PositionEstimator::estimate`] reports its mean and
 /// covariance.
@@ -468,7 +472,8 @@ impl PositionEstimator for ParticleFilter {
     }
 
     /// Alg. 4 step 5: `x̄^[m] = g(u_t, x^[m])` for every particle (no noise:
-    /// the process noise enters through `Q'_t` and `R'_t` at the update).
+    /// the process noise enters through `Q'_t` and `R'_t` at the update), as
+    /// the common offset of the type's doc.
     fn predict(&mut self, u_velocity: &Vector3<f64>, dt_s: f64) -> Result<(), LocalizationError> {
         check_predict_input(u_velocity, dt_s)?;
         let shift = u_velocity * dt_s;

@@ -95,3 +95,27 @@ fn replay_of_one_estimator_reports_only_it_as_the_active_one() {
         .unwrap();
     assert!(rmse > 0.0 && rmse < 0.5, "range EKF rmse {rmse} with sigma_R 0.1");
 }
+
+#[test]
+fn replay_reports_its_speed_against_the_run_beside_the_recording() {
+    let run = record("replay_speed_line", &rt_circle(), &["--duration", "5"]);
+    let mcap = run.mcap();
+    let (out, stdout, stderr) = run_mrl(&["replay", mcap.to_str().unwrap()]);
+    assert!(out.status.success(), "{stderr}");
+    let wall = run.summary["wall_time_s"].as_f64().unwrap();
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("the run took"))
+        .unwrap_or_else(|| panic!("no speed line in\n{stdout}"));
+    assert!(
+        line.contains(&format!("{wall:.3} s")),
+        "{line} (run wall time {wall})"
+    );
+    // A summary.json of another seed beside the recording is not this run's: no line.
+    let summary = run.dir.join("summary.json");
+    let mut other = run.summary.clone();
+    other["seed"] = serde_json::json!(run.summary["seed"].as_u64().unwrap() + 1);
+    std::fs::write(&summary, serde_json::to_string(&other).unwrap()).unwrap();
+    let (_, stdout, _) = run_mrl(&["replay", mcap.to_str().unwrap()]);
+    assert!(!stdout.contains("the run took"), "{stdout}");
+}

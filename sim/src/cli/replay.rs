@@ -135,6 +135,17 @@ pub fn run(args: &ReplayArgs) -> Result<(), CliError> {
     println!("read time        {read_s:.3} s");
     println!("replay time      {replay_s:.3} s");
     println!("wall time        {wall_s:.3} s");
+    if let Some(run_s) = run_wall_time_s(
+        &args.recording,
+        &recording.header.world_name,
+        recording.header.seed,
+    ) {
+        println!(
+            "the run took     {run_s:.3} s (its summary.json): the replay is {:.1}x faster ({:.1}x with reading)",
+            run_s / replay_s.max(1e-9),
+            run_s / wall_s.max(1e-9)
+        );
+    }
     if same_settings {
         if differing == 0 {
             println!("estimates        identical to the recording at all {steps} steps (bit for bit)");
@@ -230,4 +241,15 @@ pub fn replay<'a>(
         differing,
         first_difference_ns,
     })
+}
+
+/// The recorded run's wall time from the `summary.json` that `mrl run` writes beside its MCAP,
+/// if it is there and names the recording's world and seed (another run's file is ignored).
+fn run_wall_time_s(recording: &std::path::Path, world: &str, seed: u64) -> Option<f64> {
+    let text = std::fs::read_to_string(recording.with_file_name("summary.json")).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    let same = v.get("world")?.as_str()? == world && v.get("seed")?.as_u64()? == seed;
+    same.then(|| v.get("wall_time_s")?.as_f64())
+        .flatten()
+        .filter(|s| s.is_finite() && *s > 0.0)
 }

@@ -425,50 +425,6 @@ fn rejects_invalid_maps_and_configs() {
     ));
 }
 
-/// Timing of one 667-beam match against 20 segments; run with
-/// `cargo test -p robots --release --test scan_match -- --ignored --nocapture`.
-#[test]
-#[ignore]
-fn timing_of_one_667_beam_match() {
-    let mut walls = l_corridor();
-    // Pad to 20 segments with clutter boxes outside the corridor.
-    for i in 0..14 {
-        let x = -3.0 - i as f64;
-        walls.push(seg(x, -3.0, x, -2.0));
-    }
-    assert_eq!(walls.len(), 20);
-    let mut matcher = ScanMatcher::new(ScanMatchConfig::default(), &walls).unwrap();
-    let truth = Vector3::new(5.0, 0.0, 0.3);
-    let mut rng = TestRng::new(2);
-    let scans: Vec<_> = (0..50)
-        .map(|_| synth_scan(&walls, &truth, 0.01, &mut rng))
-        .collect();
-    let seeds: Vec<_> = (0..50)
-        .map(|i| {
-            truth
-                + Vector3::new(
-                    0.2 * (i as f64).cos(),
-                    0.2 * (i as f64).sin(),
-                    0.17 * (i as f64 * 0.7).cos(),
-                )
-        })
-        .collect();
-    let start = std::time::Instant::now();
-    let mut iterations = 0;
-    let rounds = 10;
-    for _ in 0..rounds {
-        for (ranges, seed) in scans.iter().zip(&seeds) {
-            iterations += matcher.match_scan(&scan(ranges), seed).unwrap().iterations;
-        }
-    }
-    let per_match = start.elapsed().as_secs_f64() / (rounds * scans.len()) as f64;
-    println!(
-        "{:.3} ms per match, {:.1} iterations on average",
-        per_match * 1e3,
-        iterations as f64 / (rounds * scans.len()) as f64
-    );
-}
-
 /// A well-tracked seed (1 cm, 0.3 deg off, covariance to match): the gate starts near its final
 /// width, so the match takes a fraction of the full schedule's iterations and lands where the full
 /// schedule does.

@@ -14,6 +14,7 @@
 
 use std::collections::BTreeMap;
 use std::fmt;
+use std::sync::OnceLock;
 use std::time::Instant;
 
 use sim::Simulation;
@@ -104,6 +105,18 @@ pub fn run_observed(world: &World, mut observe: impl FnMut(&Simulation)) -> Resu
 /// Runs `world` for its duration.
 pub fn run(world: &World) -> Result<Run, HarnessError> {
     run_observed(world, |_| {})
+}
+
+/// Runs the shipped world `file_name` once per test binary (the first caller runs it, the
+/// others share the result) and prints its table to stderr. Panics with the harness error:
+/// a closed-loop test cannot go on without its run.
+pub fn shipped_run(cell: &'static OnceLock<Run>, file_name: &str) -> &'static Run {
+    cell.get_or_init(|| {
+        let world = shipped(file_name).unwrap_or_else(|e| panic!("{file_name}: {e}"));
+        let run = run(&world).unwrap_or_else(|e| panic!("{file_name}: {e}"));
+        eprintln!("{}:\n{}", world.settings.name, run.summary.table());
+        run
+    })
 }
 
 /// One estimator's tracking over a run, as the tests judge it.

@@ -6,7 +6,7 @@
 
 use std::sync::OnceLock;
 
-use mrl_tests::{Run, run, shipped, trackings, triads_during};
+use mrl_tests::{Run, shipped_run, trackings, triads_during};
 
 /// One lap of the world's UAV path (its header: 25 s a lap, three laps from t = 0).
 const LAP_S: f64 = 25.0;
@@ -15,11 +15,7 @@ const ORDER: [usize; 4] = [4, 6, 3, 1];
 
 fn circle_moving() -> &'static Run {
     static RUN: OnceLock<Run> = OnceLock::new();
-    RUN.get_or_init(|| {
-        let run = run(&shipped("circle_moving.toml").unwrap()).unwrap();
-        eprintln!("circle_moving:\n{}", run.summary.table());
-        run
-    })
+    shipped_run(&RUN, "circle_moving.toml")
 }
 
 #[test]

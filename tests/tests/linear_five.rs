@@ -6,7 +6,7 @@
 
 use std::sync::OnceLock;
 
-use mrl_tests::{Run, passes_in_order, run, shipped, triad_numbers};
+use mrl_tests::{Run, passes_in_order, shipped_run, triad_numbers};
 
 /// f123, f234, f345 (Table 9.1 numbers).
 const SEC_9_1_SEQUENCE: [usize; 3] = [1, 7, 10];
@@ -15,11 +15,7 @@ const EKF_RMSE_3D_MAX_M: f64 = 0.10;
 
 fn linear_five() -> &'static Run {
     static RUN: OnceLock<Run> = OnceLock::new();
-    RUN.get_or_init(|| {
-        let run = run(&shipped("linear_five.toml").unwrap()).unwrap();
-        eprintln!("linear_five:\n{}", run.summary.table());
-        run
-    })
+    shipped_run(&RUN, "linear_five.toml")
 }
 
 #[test]

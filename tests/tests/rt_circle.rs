@@ -5,7 +5,7 @@
 
 use std::sync::OnceLock;
 
-use mrl_tests::{Run, run, shipped, summary_json_without_wall_clock, trackings};
+use mrl_tests::{Run, run, shipped, shipped_run, summary_json_without_wall_clock, trackings};
 
 /// EKF and PF 3D RMSE bound (m).
 const FIX_FILTER_RMSE_3D_MAX_M: f64 = 0.15;
@@ -16,11 +16,7 @@ const UAV_PATH_RMSE_MAX_M: f64 = 0.3;
 
 fn rt_circle() -> &'static Run {
     static RUN: OnceLock<Run> = OnceLock::new();
-    RUN.get_or_init(|| {
-        let run = run(&shipped("rt_circle.toml").unwrap()).unwrap();
-        eprintln!("rt_circle:\n{}", run.summary.table());
-        run
-    })
+    shipped_run(&RUN, "rt_circle.toml")
 }
 
 #[test]

@@ -6,7 +6,7 @@
 
 use std::sync::OnceLock;
 
-use mrl_tests::{Run, run, shipped};
+use mrl_tests::{Run, shipped_run};
 
 /// EKF 3D RMSE bound (m).
 const EKF_RMSE_3D_MAX_M: f64 = 0.10;
@@ -15,11 +15,7 @@ const DURATION_S: f64 = 1800.0;
 
 fn rt_square_lrf() -> &'static Run {
     static RUN: OnceLock<Run> = OnceLock::new();
-    RUN.get_or_init(|| {
-        let run = run(&shipped("rt_square_lrf.toml").unwrap()).unwrap();
-        eprintln!("rt_square_lrf:\n{}", run.summary.table());
-        run
-    })
+    shipped_run(&RUN, "rt_square_lrf.toml")
 }
 
 #[test]

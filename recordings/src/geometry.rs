@@ -1,5 +1,5 @@
 //! Conversions between the plain frame arrays and nalgebra, quaternions of planar poses, and
-//! covariance ellipsoids by eigen-decomposition.
+//! covariance ellipsoids by eigen-decomposition, and the drawn camera ray.
 
 use nalgebra::{Matrix2, Matrix3, Rotation3, SymmetricEigen, UnitQuaternion, Vector3};
 
@@ -169,6 +169,25 @@ pub(crate) fn rotate(q: &[f64; 4], v: &Vec3) -> Vec3 {
     vec3_from_na(&(uq * vec3_to_na(v)))
 }
 
+/// End point of a camera range drawn as a ray: from `station` towards `target` (the quadrotor,
+/// true or estimated) over `range_m`, straight up without a target or when the target sits on
+/// the station (the camera looks up). The range is a scalar; its direction is only for the eye.
+pub fn camera_ray_end(station: &Vec3, range_m: f64, target: Option<Vec3>) -> Vec3 {
+    let s = station;
+    let dir = target
+        .map(|p| [p[0] - s[0], p[1] - s[1], p[2] - s[2]])
+        .and_then(|d| {
+            let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            (n > 1e-9).then(|| [d[0] / n, d[1] / n, d[2] / n])
+        })
+        .unwrap_or([0.0, 0.0, 1.0]);
+    [
+        s[0] + range_m * dir[0],
+        s[1] + range_m * dir[1],
+        s[2] + range_m * dir[2],
+    ]
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
@@ -227,5 +246,20 @@ mod tests {
         assert!((major - 1.9f64.sqrt()).abs() < 1e-12, "major {major}");
         let off = wrap_angle(2.0 * (yaw_major - std::f64::consts::FRAC_PI_4));
         assert!(off.abs() < 1e-9, "major axis at {yaw_major} rad, expected ±π/4");
+    }
+
+    #[test]
+    fn camera_ray_points_at_the_target_over_the_range_or_straight_up() {
+        let end = camera_ray_end(&[1.0, 0.0, 0.2], 2.0, Some([1.0, 3.0, 4.2]));
+        // direction (0, 3, 4) / 5, length 2
+        assert!(
+            (end[0] - 1.0).abs() < 1e-12 && (end[1] - 1.2).abs() < 1e-12 && (end[2] - 1.8).abs() < 1e-12,
+            "{end:?}"
+        );
+        assert_eq!(camera_ray_end(&[1.0, 0.0, 0.2], 2.0, None), [1.0, 0.0, 2.2]);
+        assert_eq!(
+            camera_ray_end(&[1.0, 0.0, 0.2], 2.0, Some([1.0, 0.0, 0.2])),
+            [1.0, 0.0, 2.2]
+        );
     }
 }

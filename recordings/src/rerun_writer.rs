@@ -792,18 +792,7 @@ impl FrameSink for RerunWriter {
         frame.validate(&self.header)?;
         let s = frame.station_m;
         let target = self.last_truth.as_ref().map(|t| t.uav.position_m);
-        let dir = target
-            .map(|p| [p[0] - s[0], p[1] - s[1], p[2] - s[2]])
-            .and_then(|d| {
-                let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                (n > 1e-9).then(|| [d[0] / n, d[1] / n, d[2] / n])
-            })
-            .unwrap_or([0.0, 0.0, 1.0]);
-        let end = [
-            s[0] + frame.range_m * dir[0],
-            s[1] + frame.range_m * dir[1],
-            s[2] + frame.range_m * dir[2],
-        ];
+        let end = crate::geometry::camera_ray_end(&s, frame.range_m, target);
         let in_triad = self.triad.is_some_and(|t| t.robots.contains(&frame.robot_id));
         let (c, radius) = if in_triad {
             (style::RAY_IN_TRIAD, 0.008)

@@ -37,26 +37,15 @@ fn walls() -> Vec<Segment> {
 
 /// Noise-free exact ray cast, with a deterministic +-1 cm zig-zag as range error.
 fn scan_ranges(walls: &[Segment], pose: &Vector3<f64>) -> Vec<Option<f64>> {
-    let cross = |a: Vector2<f64>, b: Vector2<f64>| a.x * b.y - a.y * b.x;
     let origin = pose.xy();
     (0..BEAMS)
         .map(|k| {
             let angle = pose.z + FIRST_ANGLE + k as f64 * INCREMENT;
             let d = Vector2::new(angle.cos(), angle.sin());
-            let mut best = f64::INFINITY;
-            for w in walls {
-                let e = w.end - w.start;
-                let denom = cross(d, e);
-                if denom.abs() < 1e-12 {
-                    continue;
-                }
-                let ao = w.start - origin;
-                let t = cross(ao, e) / denom;
-                let u = cross(ao, d) / denom;
-                if t > 0.0 && (0.0..=1.0).contains(&u) && t < best {
-                    best = t;
-                }
-            }
+            let best = walls
+                .iter()
+                .filter_map(|w| w.ray_hit(&origin, &d))
+                .fold(f64::INFINITY, f64::min);
             let zigzag = if k % 2 == 0 { 0.01 } else { -0.01 };
             (best <= MAX_RANGE).then_some(best + zigzag)
         })

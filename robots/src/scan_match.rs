@@ -34,6 +34,22 @@ impl Segment {
         Self { start, end }
     }
 
+    /// Distance along the ray `origin + t dir` (`dir` of any non-zero length; `t` in its units)
+    /// to where it crosses this segment, `None` if it misses, runs parallel, or the crossing is
+    /// behind the origin. With a unit `dir` it is what an ideal LRF beam measures.
+    pub fn ray_hit(&self, origin: &Vector2<f64>, dir: &Vector2<f64>) -> Option<f64> {
+        let cross = |a: Vector2<f64>, b: Vector2<f64>| a.x * b.y - a.y * b.x;
+        let e = self.end - self.start;
+        let denom = cross(*dir, e);
+        if denom.abs() < 1e-12 {
+            return None;
+        }
+        let ao = self.start - origin;
+        let t = cross(ao, e) / denom;
+        let u = cross(ao, *dir) / denom;
+        (t > 0.0 && (0.0..=1.0).contains(&u)).then_some(t)
+    }
+
     /// The four faces of a box wall seen from above: centre [m], half extents along its own x and y
     /// [m], yaw [rad]. Handing all four faces to [`ScanMatcher::new`] is fine: at the right pose the
     /// beams stop on the outer faces, and the inner ones are never nearer to a return.
@@ -603,7 +619,6 @@ impl ScanMatcher {
         let (sin, cos) = pose.z.sin_cos();
         let rotate = |p: &Vector2<f64>| Vector2::new(cos * p.x - sin * p.y, sin * p.x + cos * p.y);
         let origin = pose.xy() + rotate(&self.sensor_xy_in_robot);
-        let cross = |a: Vector2<f64>, b: Vector2<f64>| a.x * b.y - a.y * b.x;
         let mut count = 0;
         for p in &self.points_in_robot {
             let ray = pose.xy() + rotate(p) - origin;
@@ -612,16 +627,11 @@ impl ScanMatcher {
                 continue;
             }
             let limit = 1.0 - margin / length;
+            // Along `ray`, t = 1 is the return.
             let blocked = self.segments.iter().any(|s| {
-                let e = s.end - s.start;
-                let denom = cross(ray, e);
-                if denom.abs() < 1e-12 {
-                    return false;
-                }
-                let ao = s.start - origin;
-                let t = cross(ao, e) / denom; // along the ray, 1 = the return
-                let u = cross(ao, ray) / denom; // along the segment
-                t > 0.0 && t < limit && (0.0..=1.0).contains(&u)
+                Segment::new(s.start, s.end)
+                    .ray_hit(&origin, &ray)
+                    .is_some_and(|t| t < limit)
             });
             count += usize::from(blocked);
         }

@@ -99,25 +99,14 @@ fn synth_scan(
     let m = sensor_in_robot();
     let (s, c) = robot_pose.z.sin_cos();
     let origin = Vector2::new(robot_pose.x + c * m.x - s * m.y, robot_pose.y + s * m.x + c * m.y);
-    let cross = |a: Vector2<f64>, b: Vector2<f64>| a.x * b.y - a.y * b.x;
     (0..BEAMS)
         .map(|k| {
             let angle = robot_pose.z + m.z + FIRST_ANGLE + k as f64 * INCREMENT;
             let d = Vector2::new(angle.cos(), angle.sin());
-            let mut best = f64::INFINITY;
-            for w in walls {
-                let e = w.end - w.start;
-                let denom = cross(d, e);
-                if denom.abs() < 1e-12 {
-                    continue;
-                }
-                let ao = w.start - origin;
-                let t = cross(ao, e) / denom;
-                let u = cross(ao, d) / denom;
-                if t > 0.0 && (0.0..=1.0).contains(&u) && t < best {
-                    best = t;
-                }
-            }
+            let best = walls
+                .iter()
+                .filter_map(|w| w.ray_hit(&origin, &d))
+                .fold(f64::INFINITY, f64::min);
             (best <= MAX_RANGE).then(|| best + sigma_m * rng.normal())
         })
         .collect()

@@ -10,41 +10,8 @@ use robots::robot_ekf::{
 use robots::{EncoderParams, Odometry, OdometryNoise, OmniGeometry, UmbCorrection};
 use std::f64::consts::PI;
 
-/// Deterministic 64-bit LCG with Box-Muller normals (rand is not a dev-dependency of `robots`).
-struct TestRng {
-    state: u64,
-    spare: Option<f64>,
-}
-
-impl TestRng {
-    fn new(seed: u64) -> Self {
-        Self {
-            state: seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407),
-            spare: None,
-        }
-    }
-    fn uniform(&mut self) -> f64 {
-        self.state = self
-            .state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    }
-    fn normal(&mut self) -> f64 {
-        if let Some(z) = self.spare.take() {
-            return z;
-        }
-        let (u1, u2) = (self.uniform(), self.uniform());
-        let r = (-2.0 * u1.ln()).sqrt();
-        self.spare = Some(r * (2.0 * PI * u2).sin());
-        r * (2.0 * PI * u2).cos()
-    }
-    fn normal3(&mut self) -> Vector3<f64> {
-        Vector3::new(self.normal(), self.normal(), self.normal())
-    }
-}
+mod common;
+use common::TestRng;
 
 const DT: f64 = 0.01;
 const ARM_M: f64 = 0.15;

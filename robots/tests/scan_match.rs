@@ -10,39 +10,8 @@ use serde::Deserialize;
 use serde::de::value::{Error as ValueError, MapDeserializer};
 use std::f64::consts::PI;
 
-/// Deterministic 64-bit LCG with Box-Muller normals (rand is not a dev-dependency of `robots`).
-struct TestRng {
-    state: u64,
-    spare: Option<f64>,
-}
-
-impl TestRng {
-    fn new(seed: u64) -> Self {
-        Self {
-            state: seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407),
-            spare: None,
-        }
-    }
-    /// Uniform in (0, 1).
-    fn uniform(&mut self) -> f64 {
-        self.state = self
-            .state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    }
-    fn normal(&mut self) -> f64 {
-        if let Some(z) = self.spare.take() {
-            return z;
-        }
-        let (u1, u2) = (self.uniform(), self.uniform());
-        let r = (-2.0 * u1.ln()).sqrt();
-        self.spare = Some(r * (2.0 * PI * u2).sin());
-        r * (2.0 * PI * u2).cos()
-    }
-}
+mod common;
+use common::TestRng;
 
 fn seg(x0: f64, y0: f64, x1: f64, y1: f64) -> Segment {
     Segment::new(Vector2::new(x0, y0), Vector2::new(x1, y1))
@@ -320,6 +289,11 @@ fn rejects_a_match_that_jumps_farther_than_the_bound() {
 }
 
 /// Monte Carlo: the reported covariance matches the spread of the estimates within a factor of 2.
+/// The reported yaw variance sits near the conservative edge: with rand's Xoshiro stream instead
+/// of the test LCG, seeds 1, 2, 3, 99 give empirical/reported ratios x 0.83-0.92, y 0.69-0.75,
+/// yaw 0.47-0.66. A likely cause (not yet tested): the residual sigma is floored at the range
+/// sigma, while a point-to-wall residual carries the range noise times the cosine of the beam's
+/// incidence, so oblique beams are over-counted as noisy.
 #[test]
 fn reported_covariance_matches_monte_carlo_spread() {
     let walls = l_corridor();

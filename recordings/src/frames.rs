@@ -4,9 +4,10 @@
 //! Times are `t_ns: i64`, simulated nanoseconds since the start of the run (`t_ns = 0` is the
 //! first physics step); they must not be negative. Robots are named by their 1-based `id`
 //! (robot 1 is `p_1` of the thesis). Matrices are `[[f64; 3]; 3]` **row-major**
-//! (`m[row][col]`); [`crate::geometry`] converts to and from nalgebra. In the JSON records an
-//! exactly symmetric matrix is stored as its upper triangle `[xx, xy, xz, yy, yz, zz]` and
-//! any other as three rows; both read back bit for bit.
+//! (`m[row][col]`); [`crate::geometry`] converts to and from nalgebra. In the protobuf records
+//! (`proto/mrl.proto`, [`crate::records`]) an exactly symmetric matrix is stored as its upper
+//! triangle `[xx, xy, xz, yy, yz, zz]` and any other as nine numbers, row-major; both read
+//! back bit for bit.
 //!
 //! The MRL step record ([`MrlStepFrame`]) carries every input and output of every estimator
 //! at every step, so the filters can be replayed offline without physics, two ways:
@@ -20,8 +21,6 @@
 //!   each [`MrlInputsFrame`], feed its `inputs` in order, then step at `t_ns` with `u_t_mps`
 //!   (`mrl replay`).
 
-use serde::{Deserialize, Serialize};
-
 use crate::RecordingError;
 
 /// A 3-vector `[x, y, z]`.
@@ -30,7 +29,7 @@ pub type Vec3 = [f64; 3];
 pub type Mat3 = [[f64; 3]; 3];
 
 /// A planar pose (a ground robot): position in the world x-y plane and heading.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pose2 {
     /// x, m.
     pub x_m: f64,
@@ -41,7 +40,7 @@ pub struct Pose2 {
 }
 
 /// A 3D pose `world_from_body`: the body's origin in the world and its orientation.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pose3 {
     /// Position of the body origin, m.
     pub position_m: Vec3,
@@ -67,7 +66,7 @@ impl Pose3 {
 }
 
 /// A ground robot as the recording draws it.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobotInfo {
     /// 1-based robot id.
     pub id: u32,
@@ -78,7 +77,7 @@ pub struct RobotInfo {
 }
 
 /// A straight wall segment from `start_m` to `end_m` on the floor.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WallInfo {
     /// One end of the wall's centre line, world x-y, m.
     pub start_m: [f64; 2],
@@ -91,7 +90,7 @@ pub struct WallInfo {
 }
 
 /// An axis-aligned floor rectangle with its own friction coefficient.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FloorPatchInfo {
     /// Lower-left corner, world x-y, m.
     pub min_m: [f64; 2],
@@ -102,7 +101,7 @@ pub struct FloorPatchInfo {
 }
 
 /// What a run is: written once, first, at `t_ns = 0`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct RunHeader {
     /// Name of the world file's world.
     pub world_name: String,
@@ -126,7 +125,7 @@ pub struct RunHeader {
 }
 
 /// Ground truth at one instant.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct TruthFrame {
     /// Simulated time, ns since the start of the run.
     pub t_ns: i64,
@@ -138,12 +137,11 @@ pub struct TruthFrame {
     pub uav_velocity_mps: Vec3,
     /// The quadrotor controller's reference position at this instant (its path), m; `None`
     /// when not known. `mrl report` takes the path error `|truth - setpoint|` from it.
-    #[serde(default)]
     pub uav_setpoint_m: Option<Vec3>,
 }
 
 /// One robot's own pose estimate (its EKF fusing odometry and LRF, Ch. 4.2).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobotEstimateFrame {
     /// Simulated time, ns.
     pub t_ns: i64,
@@ -152,12 +150,11 @@ pub struct RobotEstimateFrame {
     /// Estimated pose.
     pub pose: Pose2,
     /// Covariance of `(x, y, yaw)`, m², m·rad, rad².
-    #[serde(with = "crate::codec::mat3")]
     pub covariance: Mat3,
 }
 
 /// One laser range finder scan.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct LaserScanFrame {
     /// Simulated time, ns.
     pub t_ns: i64,
@@ -175,7 +172,7 @@ pub struct LaserScanFrame {
 }
 
 /// One camera range `l_iu` (Ch. 4.3) from a robot's camera to the quadrotor's tag.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CameraRangeFrame {
     /// Simulated time of the measurement, ns.
     pub t_ns: i64,
@@ -188,12 +185,11 @@ pub struct CameraRangeFrame {
     /// Station position `p_i` (the camera centre) as the robot estimates it, m.
     pub station_m: Vec3,
     /// Covariance `Σ_pi` of the station position, m².
-    #[serde(with = "crate::codec::mat3")]
     pub station_cov_m2: Mat3,
 }
 
 /// The triad `f_abc` chosen at an MRL step (Eq. 8.1, Table 9.1).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct TriadChoice {
     /// The three 1-based robot ids, ascending.
     pub robots: [u32; 3],
@@ -202,26 +198,24 @@ pub struct TriadChoice {
 }
 
 /// A trilateration fix: the measurement `z_t` (Eq. 3.16) and its covariance `Q_t` (Eq. 6.1).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FixInput {
     /// `z_t`, m.
     pub z_m: Vec3,
     /// `Q_t`, m².
-    #[serde(with = "crate::codec::mat3")]
     pub q_t_m2: Mat3,
 }
 
 /// One camera range valid at an MRL step, as the range-level estimators take it
 /// (`RangeMeasurement`): the station at the range's own time and the range moved to the step
 /// time (motion compensation).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RangeInput {
     /// 1-based robot id of the station.
     pub robot_id: u32,
     /// Station position `p_i`, m.
     pub station_m: Vec3,
     /// Covariance `Σ_pi` of the station, m².
-    #[serde(with = "crate::codec::mat3")]
     pub station_cov_m2: Mat3,
     /// The range the estimators use `l_iu`, m (the measured one moved to the step time).
     pub range_m: f64,
@@ -229,16 +223,14 @@ pub struct RangeInput {
     pub range_var_m2: f64,
     /// Offered to the range-level estimators at this step (each range is, once, at the first
     /// step after it was measured); a range that is not fresh was used before and is listed
-    /// only because it is still valid (the triad's geometry). Default `true`.
-    #[serde(default = "crate::codec::yes")]
+    /// only because it is still valid (the triad's geometry).
     pub fresh: bool,
     /// When the range was measured, ns (0 when not recorded).
-    #[serde(default)]
     pub measured_t_ns: i64,
 }
 
 /// Failed trilateration attempts of one MRL step, by kind (Eq. 3.12-3.15).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct FixFailureCounts {
     /// Collinear stations (Eq. 3.12).
     pub collinear: u32,
@@ -263,8 +255,7 @@ impl FixFailureCounts {
 }
 
 /// One input of the MRL node (see [`MrlInputsFrame`]).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum MrlInputRecord {
     /// A robot's station pose (`push_robot_pose`): the camera centre as the robot estimates it.
     Pose {
@@ -275,7 +266,6 @@ pub enum MrlInputRecord {
         /// Station position `[x, y, camera height]`, m.
         station_m: Vec3,
         /// Its covariance, m².
-        #[serde(with = "crate::codec::mat3")]
         station_cov_m2: Mat3,
     },
     /// A camera range (`push_range`).
@@ -292,23 +282,20 @@ pub enum MrlInputRecord {
 }
 
 /// An estimator's belief over the state `x = [p, v]` (Eq. 5.3): also what `reset` takes.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Belief {
     /// Position `p`, m.
     pub position_m: Vec3,
     /// Velocity `v`, m/s.
     pub velocity_mps: Vec3,
     /// Covariance of the position, m².
-    #[serde(with = "crate::codec::mat3")]
     pub position_cov_m2: Mat3,
     /// Covariance of the velocity, (m/s)².
-    #[serde(with = "crate::codec::mat3")]
     pub velocity_cov_m2ps2: Mat3,
 }
 
 /// Which of the step's measurements an estimator was updated with.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum MeasurementUsed {
     /// No update this step (prediction only).
     None,
@@ -319,7 +306,7 @@ pub enum MeasurementUsed {
 }
 
 /// What a measurement update reported (`UpdateReport`).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct UpdateReportRecord {
     /// Normalised innovation squared of the accepted measurements.
     pub nis: f64,
@@ -336,21 +323,18 @@ pub struct UpdateReportRecord {
 }
 
 /// The result of an estimator's measurement update.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[derive(Debug, Clone, PartialEq)]
 pub enum UpdateOutcome {
     /// No update was attempted.
     NotUpdated,
     /// The update was applied.
     Accepted(UpdateReportRecord),
     /// The NIS gate rejected the measurement; the belief was left unchanged. `nis` may be NaN
-    /// and `threshold` infinite (they are recorded as the strings "NaN", "inf").
+    /// and `threshold` infinite (both are recorded as they are).
     Gated {
         /// The measurement's NIS.
-        #[serde(with = "crate::codec::lenient_f64")]
         nis: f64,
         /// The gate threshold.
-        #[serde(with = "crate::codec::lenient_f64")]
         threshold: f64,
     },
     /// The estimator returned another error; the belief was left unchanged.
@@ -361,13 +345,12 @@ pub enum UpdateOutcome {
 }
 
 /// One estimator at one MRL step: what went in and what came out.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct EstimatorState {
     /// The estimator's name (one of [`RunHeader::estimators`]).
     pub name: String,
     /// `Some(initial)` when the estimator was reset to `initial` before this step's predict
-    /// (left out of the JSON when `None`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// (absent from the record when `None`).
     pub reset: Option<Belief>,
     /// Whether `predict(u_t_mps, dt_s)` was called this step.
     pub predicted: bool,
@@ -394,7 +377,7 @@ impl EstimatorState {
 }
 
 /// One step of the multi-robot localisation loop (100 Hz), enough to replay every estimator.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct MrlStepFrame {
     /// Simulated time, ns.
     pub t_ns: i64,
@@ -411,8 +394,7 @@ pub struct MrlStepFrame {
     /// Every camera range valid at this step, in the node's order (measurement time, then
     /// robot); the range-level estimators take the [`RangeInput::fresh`] ones, in this order.
     pub ranges: Vec<RangeInput>,
-    /// Failed trilateration attempts of this step (left out of the JSON when there were none).
-    #[serde(default, skip_serializing_if = "FixFailureCounts::is_zero")]
+    /// Failed trilateration attempts of this step (absent from the record when there were none).
     pub fix_failures: FixFailureCounts,
     /// Every estimator, in the order of [`RunHeader::estimators`].
     pub estimators: Vec<EstimatorState>,
@@ -422,7 +404,7 @@ pub struct MrlStepFrame {
 /// (robot poses, camera ranges), in order, then the step itself at `t_ns` with `u_t_mps`.
 /// Feeding these to a node built with the run's settings reproduces every step bit for bit,
 /// with no physics and no sensors (`mrl replay`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct MrlInputsFrame {
     /// Time of the step, ns.
     pub t_ns: i64,
@@ -442,7 +424,7 @@ pub struct MrlInputsFrame {
 }
 
 /// Errors of one MRL estimator against the truth.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct EstimatorMetrics {
     /// Estimator name.
     pub name: String,
@@ -455,7 +437,7 @@ pub struct EstimatorMetrics {
 }
 
 /// Errors of one robot's own pose estimate.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobotMetrics {
     /// 1-based robot id.
     pub robot_id: u32,
@@ -466,7 +448,7 @@ pub struct RobotMetrics {
 }
 
 /// Quality numbers at one instant (usually every MRL step).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct MetricsFrame {
     /// Simulated time, ns.
     pub t_ns: i64,
@@ -487,7 +469,7 @@ pub struct MetricsFrame {
 }
 
 /// The formation controller's state (Ch. 8.2, Eq. 8.3-8.12).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FormationFrame {
     /// Simulated time, ns.
     pub t_ns: i64,
@@ -502,7 +484,7 @@ pub struct FormationFrame {
 }
 
 /// A horizontal slice of a solvability map at the quadrotor's height (Ch. 7).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct SolvabilitySliceFrame {
     /// Simulated time, ns.
     pub t_ns: i64,
@@ -522,8 +504,7 @@ pub struct SolvabilitySliceFrame {
 }
 
 /// Severity of a [`LogEvent`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum LogLevel {
     /// Debug detail.
     Debug,
@@ -536,7 +517,7 @@ pub enum LogLevel {
 }
 
 /// A discrete event of the run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct LogEvent {
     /// Simulated time, ns.
     pub t_ns: i64,

@@ -2,7 +2,7 @@
 //!
 //! The simulator converts its state into the plain frame types of [`frames`] (f64, SI units
 //! in the names, no dependency on `sim`) and hands them to a [`FrameSink`]: the
-//! [`McapWriter`] (Foxglove protobuf schemas for viewing plus exact JSON records), the
+//! [`McapWriter`] (Foxglove protobuf schemas for viewing plus the exact records, protobuf too), the
 //! [`RerunWriter`] (an `.rrd` or a live viewer, with a blueprint), or the [`Recorder`] that
 //! feeds both. [`McapReader::open`] reads a recording back for `mrl report` and `mrl replay`;
 //! [`summary`] lists an MCAP's channels; [`read_rrd`] decodes an `.rrd` with Rerun's decoder.
@@ -15,6 +15,7 @@ pub mod geometry;
 pub mod mcap_reader;
 pub mod mcap_writer;
 pub mod recorder;
+pub mod records;
 pub mod rerun_writer;
 pub mod rrd_reader;
 pub mod sink;

@@ -2,7 +2,7 @@
 //! ([`Recording`]) for `mrl report` and `mrl replay`; [`summary`] lists channels, schemas,
 //! encodings and message counts of any MCAP file.
 //!
-//! Exactness: the JSON records (header, truth, robot estimates, camera ranges, MRL steps,
+//! Exactness: the protobuf records of `proto/mrl.proto` (header, truth, robot estimates, camera ranges, MRL steps,
 //! metrics, formation) come back bit for bit. Scans, solvability slices and events are read
 //! from their Foxglove messages: ranges, poses, grid values, texts are exact; a scan's
 //! `angle_step_rad` is recomputed as `(end_angle - start_angle) / (n - 1)` and can differ from
@@ -16,14 +16,14 @@ use foxglove::schemas::{
     FrameTransforms, Grid, LaserScan, Log, Odometry, PointCloud, PoseInFrame, PosesInFrame, SceneUpdate, log,
 };
 use rayon::prelude::*;
-use serde::de::DeserializeOwned;
 
 use crate::RecordingError;
-use crate::codec::{self, FORMAT_VERSION, pose3_from_fg, schema_name, timestamp_ns, topic};
+use crate::codec::{FORMAT_VERSION, pose3_from_fg, schema_name, timestamp_ns, topic};
 use crate::frames::{
     CameraRangeFrame, FormationFrame, LaserScanFrame, LogEvent, LogLevel, MetricsFrame, MrlInputsFrame,
     MrlStepFrame, RobotEstimateFrame, RunHeader, SolvabilitySliceFrame, TruthFrame,
 };
+use crate::records::Record;
 
 /// Everything a recording holds, in the order it was written.
 #[derive(Debug, Clone, PartialEq)]
@@ -59,7 +59,7 @@ pub struct ChannelSummary {
     pub topic: String,
     /// Schema name (`foxglove.LaserScan`, `mrl.MrlStep`); empty without a schema.
     pub schema_name: String,
-    /// Schema encoding (`protobuf`, `jsonschema`).
+    /// Schema encoding (`protobuf` for everything mrl writes).
     pub schema_encoding: String,
     /// Message encoding (`protobuf`, `json`).
     pub message_encoding: String,
@@ -219,14 +219,14 @@ pub fn decode_every_message(path: impl AsRef<Path>) -> Result<BTreeMap<String, u
         *counter += 1;
         let schema = m.channel.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("");
         match schema {
-            schema_name::RUN_HEADER => json::<RunHeader>(&m, i).map(drop)?,
-            schema_name::TRUTH => json::<TruthFrame>(&m, i).map(drop)?,
-            schema_name::ROBOT_ESTIMATE => json::<RobotEstimateFrame>(&m, i).map(drop)?,
-            schema_name::CAMERA_RANGE => json::<CameraRangeFrame>(&m, i).map(drop)?,
-            schema_name::MRL_STEP => json::<MrlStepFrame>(&m, i).map(drop)?,
-            schema_name::MRL_INPUTS => json::<MrlInputsFrame>(&m, i).map(drop)?,
-            schema_name::METRICS => json::<MetricsFrame>(&m, i).map(drop)?,
-            schema_name::FORMATION => json::<FormationFrame>(&m, i).map(drop)?,
+            schema_name::RUN_HEADER => record::<RunHeader>(&m, i).map(drop)?,
+            schema_name::TRUTH => record::<TruthFrame>(&m, i).map(drop)?,
+            schema_name::ROBOT_ESTIMATE => record::<RobotEstimateFrame>(&m, i).map(drop)?,
+            schema_name::CAMERA_RANGE => record::<CameraRangeFrame>(&m, i).map(drop)?,
+            schema_name::MRL_STEP => record::<MrlStepFrame>(&m, i).map(drop)?,
+            schema_name::MRL_INPUTS => record::<MrlInputsFrame>(&m, i).map(drop)?,
+            schema_name::METRICS => record::<MetricsFrame>(&m, i).map(drop)?,
+            schema_name::FORMATION => record::<FormationFrame>(&m, i).map(drop)?,
             "foxglove.FrameTransforms" => proto::<FrameTransforms>(&m, i).map(drop)?,
             "foxglove.PosesInFrame" => proto::<PosesInFrame>(&m, i).map(drop)?,
             "foxglove.PoseInFrame" => proto::<PoseInFrame>(&m, i).map(drop)?,
@@ -357,8 +357,8 @@ fn decode_error(topic: &str, index: usize, log_time_ns: u64, reason: impl Into<S
     }
 }
 
-fn json<T: DeserializeOwned>(m: &mcap::Message, index: usize) -> Result<T, RecordingError> {
-    codec::from_json(&m.data).map_err(|e| decode_error(&m.channel.topic, index, m.log_time, e))
+fn record<T: Record>(m: &mcap::Message, index: usize) -> Result<T, RecordingError> {
+    T::decode(&m.data).map_err(|e| decode_error(&m.channel.topic, index, m.log_time, e))
 }
 
 fn proto<T: Decode>(m: &mcap::Message, index: usize) -> Result<T, RecordingError> {
@@ -442,20 +442,20 @@ fn decode_one(
             if header.is_some() {
                 return Err(decode_error(t, i, m.log_time, "a second run header"));
             }
-            *header = Some(json(m, i)?);
+            *header = Some(record(m, i)?);
             return Ok(());
         }
         Some(Slot::Kind(k)) if kinds.contains(&k) => k,
         _ => return Ok(()),
     };
     match kind {
-        Records::Truth => rec.truth.push(json(m, i)?),
-        Records::RobotEstimates => rec.robot_estimates.push(json(m, i)?),
-        Records::CameraRanges => rec.camera_ranges.push(json(m, i)?),
-        Records::MrlSteps => rec.mrl_steps.push(json(m, i)?),
-        Records::MrlInputs => rec.mrl_inputs.push(json(m, i)?),
-        Records::Metrics => rec.metrics.push(json(m, i)?),
-        Records::Formation => rec.formation.push(json(m, i)?),
+        Records::Truth => rec.truth.push(record(m, i)?),
+        Records::RobotEstimates => rec.robot_estimates.push(record(m, i)?),
+        Records::CameraRanges => rec.camera_ranges.push(record(m, i)?),
+        Records::MrlSteps => rec.mrl_steps.push(record(m, i)?),
+        Records::MrlInputs => rec.mrl_inputs.push(record(m, i)?),
+        Records::Metrics => rec.metrics.push(record(m, i)?),
+        Records::Formation => rec.formation.push(record(m, i)?),
         Records::Solvability => rec.solvability.push(slice_from_grid(&proto(m, i)?, m, i)?),
         Records::Events => rec.events.push(event_from_log(&proto(m, i)?)),
         Records::LaserScans => {

@@ -1,5 +1,5 @@
-//! [`McapWriter`]: frames to an MCAP file with Foxglove's protobuf schemas for viewing and JSON
-//! records for exact read-back, zstd chunks, summary and indexes.
+//! [`McapWriter`]: frames to an MCAP file with Foxglove's protobuf schemas for viewing and the
+//! project's own protobuf records (`proto/mrl.proto`) for exact read-back, zstd chunks, summary and indexes.
 //!
 //! Times: every message's `log_time` and `publish_time` are the frame's simulated time in
 //! nanoseconds since the start of the run (epoch = first physics step, not the Unix epoch),
@@ -20,6 +20,18 @@ use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
 
+use crate::RecordingError;
+use crate::codec::{self, PROTOBUF_ENCODING, fg_pose, fg_quat, fg_vec3, frame_id, timestamp, topic};
+use crate::frames::{
+    CameraRangeFrame, FormationFrame, Frame, LaserScanFrame, LogEvent, LogLevel, MetricsFrame,
+    MrlInputsFrame, MrlStepFrame, Pose2, Pose3, RobotEstimateFrame, RunHeader, SolvabilitySliceFrame,
+    TriadChoice, TruthFrame, Vec3,
+};
+use crate::geometry::{covariance_ellipsoid, wall_box, yaw_to_quaternion};
+use crate::records::{self, Record};
+use crate::sink::FrameSink;
+use crate::style::{self, fg_colour};
+use crate::throttle::Throttle;
 use foxglove::Encode;
 use foxglove::schemas::{
     Color, CubePrimitive, CylinderPrimitive, Duration, FrameTransform, FrameTransforms, Grid, LaserScan,
@@ -27,29 +39,13 @@ use foxglove::schemas::{
     SceneEntity, SceneUpdate, SpherePrimitive, TextPrimitive, Vector2, line_primitive, log,
     packed_element_field,
 };
-use serde::Serialize;
-
-use crate::RecordingError;
-use crate::codec::{
-    self, JSON_ENCODING, JSON_SCHEMA_ENCODING, PROTOBUF_ENCODING, fg_pose, fg_quat, fg_vec3, frame_id,
-    schema_name, timestamp, topic,
-};
-use crate::frames::{
-    CameraRangeFrame, FormationFrame, Frame, LaserScanFrame, LogEvent, LogLevel, MetricsFrame,
-    MrlInputsFrame, MrlStepFrame, Pose2, Pose3, RobotEstimateFrame, RunHeader, SolvabilitySliceFrame,
-    TriadChoice, TruthFrame, Vec3,
-};
-use crate::geometry::{covariance_ellipsoid, wall_box, yaw_to_quaternion};
-use crate::sink::FrameSink;
-use crate::style::{self, fg_colour};
-use crate::throttle::Throttle;
 
 /// Options of the MCAP writer.
 #[derive(Debug, Clone, PartialEq)]
 pub struct McapConfig {
     /// Rate of the derived Foxglove views, Hz: the estimates' transforms and
     /// `foxglove.Odometry` with covariance (robots and quadrotor), the true poses as
-    /// `PosesInFrame`/`PoseInFrame`, the covariance ellipsoids and the triad drawing. The JSON
+    /// `PosesInFrame`/`PoseInFrame`, the covariance ellipsoids and the triad drawing. The exact
     /// records and the scans are always written at their full rate.
     pub scene_rate_hz: f64,
     /// Rate of the true transforms `/tf/truth`, Hz (the bodies' motion in Foxglove's 3D panel).
@@ -247,7 +243,7 @@ impl<W: Write + Seek> McapWriter<W> {
         };
         w.register_channels()?;
         let hdr = w.header.clone();
-        w.write_json(w.ch.header, 0, "RunHeader", &hdr)?;
+        w.write_record(w.ch.header, 0, &hdr)?;
         w.write_static_scene()?;
         Ok(w)
     }
@@ -272,14 +268,13 @@ impl<W: Write + Seek> McapWriter<W> {
         let estimators = self.header.estimators.clone();
         let mut meta = BTreeMap::new();
         meta.insert("format_version".to_string(), codec::FORMAT_VERSION.to_string());
-        self.ch.header = self.json_channel(topic::HEADER, schema_name::RUN_HEADER, &meta)?;
+        self.ch.header = self.record_channel::<RunHeader>(topic::HEADER, &meta)?;
         let none = BTreeMap::new();
-        self.ch.truth_state = self.json_channel(topic::TRUTH_STATE, schema_name::TRUTH, &none)?;
+        self.ch.truth_state = self.record_channel::<TruthFrame>(topic::TRUTH_STATE, &none)?;
         self.ch.tf_truth = self.proto_channel::<FrameTransforms>(topic::TF_TRUTH, &none)?;
         self.ch.truth_robots = self.proto_channel::<PosesInFrame>(topic::TRUTH_ROBOTS, &none)?;
         self.ch.truth_uav = self.proto_channel::<PoseInFrame>(topic::TRUTH_UAV, &none)?;
-        self.ch.robot_estimate =
-            self.json_channel(topic::ROBOT_ESTIMATE, schema_name::ROBOT_ESTIMATE, &none)?;
+        self.ch.robot_estimate = self.record_channel::<RobotEstimateFrame>(topic::ROBOT_ESTIMATE, &none)?;
         self.ch.tf_robot_estimates =
             self.proto_channel::<FrameTransforms>(topic::TF_ROBOT_ESTIMATES, &none)?;
         for &id in &robot_ids {
@@ -294,10 +289,10 @@ impl<W: Write + Seek> McapWriter<W> {
                 self.ch.scan_points.push(pts);
             }
         }
-        self.ch.camera_range = self.json_channel(topic::CAMERA_RANGE, schema_name::CAMERA_RANGE, &none)?;
+        self.ch.camera_range = self.record_channel::<CameraRangeFrame>(topic::CAMERA_RANGE, &none)?;
         self.ch.camera_rays = self.proto_channel::<SceneUpdate>(topic::CAMERA_RAYS, &none)?;
-        self.ch.mrl_step = self.json_channel(topic::MRL_STEP, schema_name::MRL_STEP, &none)?;
-        self.ch.mrl_inputs = self.json_channel(topic::MRL_INPUTS, schema_name::MRL_INPUTS, &none)?;
+        self.ch.mrl_step = self.record_channel::<MrlStepFrame>(topic::MRL_STEP, &none)?;
+        self.ch.mrl_inputs = self.record_channel::<MrlInputsFrame>(topic::MRL_INPUTS, &none)?;
         self.ch.tf_uav_estimates = self.proto_channel::<FrameTransforms>(topic::TF_UAV_ESTIMATES, &none)?;
         for name in &estimators {
             let mut m = BTreeMap::new();
@@ -307,8 +302,8 @@ impl<W: Write + Seek> McapWriter<W> {
         }
         self.ch.uav_covariance = self.proto_channel::<SceneUpdate>(topic::UAV_COVARIANCE, &none)?;
         self.ch.triad = self.proto_channel::<SceneUpdate>(topic::MRL_TRIAD, &none)?;
-        self.ch.metrics = self.json_channel(topic::METRICS, schema_name::METRICS, &none)?;
-        self.ch.formation = self.json_channel(topic::FORMATION, schema_name::FORMATION, &none)?;
+        self.ch.metrics = self.record_channel::<MetricsFrame>(topic::METRICS, &none)?;
+        self.ch.formation = self.record_channel::<FormationFrame>(topic::FORMATION, &none)?;
         self.ch.formation_center = self.proto_channel::<PoseInFrame>(topic::FORMATION_CENTER, &none)?;
         self.ch.solvability = self.proto_channel::<Grid>(topic::SOLVABILITY, &none)?;
         self.ch.scene = self.proto_channel::<SceneUpdate>(topic::SCENE, &none)?;
@@ -324,23 +319,20 @@ impl<W: Write + Seek> McapWriter<W> {
         self.group_of[i] = ChunkGroup::of_topic(topic);
     }
 
-    fn json_channel(
+    /// A channel of exact records `T`: protobuf, schema `T::SCHEMA` of
+    /// [`records::FILE_DESCRIPTOR_SET`].
+    fn record_channel<T: Record>(
         &mut self,
         topic: &str,
-        schema: &str,
         meta: &BTreeMap<String, String>,
     ) -> Result<u16, RecordingError> {
         let path = self.path.clone();
         let w = self.mcap()?;
         let sid = w
-            .add_schema(
-                schema,
-                JSON_SCHEMA_ENCODING,
-                codec::json_schema(schema).as_bytes(),
-            )
+            .add_schema(T::SCHEMA, PROTOBUF_ENCODING, records::FILE_DESCRIPTOR_SET)
             .map_err(|e| mcap_io(&path, e))?;
         let id = w
-            .add_channel(sid, topic, JSON_ENCODING, meta)
+            .add_channel(sid, topic, PROTOBUF_ENCODING, meta)
             .map_err(|e| mcap_io(&path, e))?;
         self.set_group(id, topic);
         Ok(id)
@@ -416,14 +408,8 @@ impl<W: Write + Seek> McapWriter<W> {
         Ok(())
     }
 
-    fn write_json<T: Serialize>(
-        &mut self,
-        channel: u16,
-        t_ns: i64,
-        what: &'static str,
-        value: &T,
-    ) -> Result<(), RecordingError> {
-        codec::to_json(what, value, &mut self.buf)?;
+    fn write_record<T: Record>(&mut self, channel: u16, t_ns: i64, frame: &T) -> Result<(), RecordingError> {
+        frame.encode_into(&mut self.buf);
         self.write_raw(channel, t_ns)
     }
 
@@ -742,7 +728,7 @@ impl<W: Write + Seek> FrameSink for McapWriter<W> {
         self.ensure_open()?;
         frame.validate(&self.header)?;
         let t = frame.t_ns;
-        self.write_json(self.ch.truth_state, t, "Truth", frame)?;
+        self.write_record(self.ch.truth_state, t, frame)?;
         if self.tf_views.due(t) {
             self.write_truth_tf(frame)?;
         }
@@ -772,7 +758,7 @@ impl<W: Write + Seek> FrameSink for McapWriter<W> {
         frame.validate(&self.header)?;
         let t = frame.t_ns;
         let idx = self.robot_index(frame.robot_id);
-        self.write_json(self.ch.robot_estimate, t, "RobotEstimate", frame)?;
+        self.write_record(self.ch.robot_estimate, t, frame)?;
         if !self.robot_views[idx].due(t) {
             return Ok(());
         }
@@ -848,7 +834,7 @@ impl<W: Write + Seek> FrameSink for McapWriter<W> {
         self.ensure_open()?;
         frame.validate(&self.header)?;
         let t = frame.t_ns;
-        self.write_json(self.ch.camera_range, t, "CameraRange", frame)?;
+        self.write_record(self.ch.camera_range, t, frame)?;
         let target = self
             .last_truth
             .as_ref()
@@ -898,7 +884,7 @@ impl<W: Write + Seek> FrameSink for McapWriter<W> {
         self.ensure_open()?;
         frame.validate(&self.header)?;
         let t = frame.t_ns;
-        self.write_json(self.ch.mrl_step, t, "MrlStep", frame)?;
+        self.write_record(self.ch.mrl_step, t, frame)?;
         let active = self
             .header
             .estimators
@@ -997,20 +983,20 @@ impl<W: Write + Seek> FrameSink for McapWriter<W> {
     fn write_mrl_inputs(&mut self, frame: &MrlInputsFrame) -> Result<(), RecordingError> {
         self.ensure_open()?;
         frame.validate(&self.header)?;
-        self.write_json(self.ch.mrl_inputs, frame.t_ns, "MrlInputs", frame)
+        self.write_record(self.ch.mrl_inputs, frame.t_ns, frame)
     }
 
     fn write_metrics(&mut self, frame: &MetricsFrame) -> Result<(), RecordingError> {
         self.ensure_open()?;
         frame.validate(&self.header)?;
-        self.write_json(self.ch.metrics, frame.t_ns, "Metrics", frame)
+        self.write_record(self.ch.metrics, frame.t_ns, frame)
     }
 
     fn write_formation(&mut self, frame: &FormationFrame) -> Result<(), RecordingError> {
         self.ensure_open()?;
         frame.validate(&self.header)?;
         let t = frame.t_ns;
-        self.write_json(self.ch.formation, t, "Formation", frame)?;
+        self.write_record(self.ch.formation, t, frame)?;
         let pose = PoseInFrame {
             timestamp: Some(timestamp(t)),
             frame_id: frame_id::WORLD.into(),

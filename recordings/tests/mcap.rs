@@ -1,5 +1,5 @@
 //! The MCAP writer and reader on synthetic frames: channels and schemas, message counts,
-//! decoding with the Foxglove types, bit-exact round trip, determinism, typed errors.
+//! decoding with the Foxglove types and with the schemas embedded in the file, bit-exact round trip, determinism, typed errors.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod common;
@@ -11,6 +11,7 @@ use foxglove::Decode;
 use foxglove::schemas::{
     FrameTransforms, Grid, LaserScan, Log, Odometry, PointCloud, PoseInFrame, PosesInFrame, SceneUpdate,
 };
+use prost_reflect::{DescriptorPool, DynamicMessage, Value};
 use recordings::codec::topic;
 use recordings::prelude::*;
 use recordings::{McapSummary, Records, summary, summary_from_bytes};
@@ -33,29 +34,29 @@ fn count(s: &McapSummary, topic: &str) -> u64 {
 }
 
 #[test]
-fn summary_lists_foxglove_protobuf_and_mrl_json_channels() {
+fn summary_lists_foxglove_and_mrl_protobuf_channels() {
     let (_, bytes) = two_second_run();
     let s = summary_from_bytes(&bytes, "mem").unwrap();
     let expected: &[(&str, &str, &str)] = &[
-        (topic::HEADER, "mrl.RunHeader", "json"),
-        (topic::TRUTH_STATE, "mrl.Truth", "json"),
+        (topic::HEADER, "mrl.RunHeader", "protobuf"),
+        (topic::TRUTH_STATE, "mrl.Truth", "protobuf"),
         (topic::TF_TRUTH, "foxglove.FrameTransforms", "protobuf"),
         (topic::TRUTH_ROBOTS, "foxglove.PosesInFrame", "protobuf"),
         (topic::TRUTH_UAV, "foxglove.PoseInFrame", "protobuf"),
-        (topic::ROBOT_ESTIMATE, "mrl.RobotEstimate", "json"),
+        (topic::ROBOT_ESTIMATE, "mrl.RobotEstimate", "protobuf"),
         (topic::TF_ROBOT_ESTIMATES, "foxglove.FrameTransforms", "protobuf"),
         ("/robot_1/estimate", "foxglove.Odometry", "protobuf"),
         ("/robot_3/scan", "foxglove.LaserScan", "protobuf"),
         ("/robot_2/scan_points", "foxglove.PointCloud", "protobuf"),
-        (topic::CAMERA_RANGE, "mrl.CameraRange", "json"),
+        (topic::CAMERA_RANGE, "mrl.CameraRange", "protobuf"),
         (topic::CAMERA_RAYS, "foxglove.SceneUpdate", "protobuf"),
-        (topic::MRL_STEP, "mrl.MrlStep", "json"),
+        (topic::MRL_STEP, "mrl.MrlStep", "protobuf"),
         (topic::TF_UAV_ESTIMATES, "foxglove.FrameTransforms", "protobuf"),
         ("/uav/estimate/pf", "foxglove.Odometry", "protobuf"),
         (topic::UAV_COVARIANCE, "foxglove.SceneUpdate", "protobuf"),
         (topic::MRL_TRIAD, "foxglove.SceneUpdate", "protobuf"),
-        (topic::METRICS, "mrl.Metrics", "json"),
-        (topic::FORMATION, "mrl.Formation", "json"),
+        (topic::METRICS, "mrl.Metrics", "protobuf"),
+        (topic::FORMATION, "mrl.Formation", "protobuf"),
         (topic::FORMATION_CENTER, "foxglove.PoseInFrame", "protobuf"),
         (topic::SOLVABILITY, "foxglove.Grid", "protobuf"),
         (topic::SCENE, "foxglove.SceneUpdate", "protobuf"),
@@ -65,12 +66,7 @@ fn summary_lists_foxglove_protobuf_and_mrl_json_channels() {
         let c = s.channel(t).unwrap_or_else(|| panic!("missing channel {t}"));
         assert_eq!(c.schema_name, *schema, "schema of {t}");
         assert_eq!(c.message_encoding, *encoding, "message encoding of {t}");
-        let schema_encoding = if *encoding == "json" {
-            "jsonschema"
-        } else {
-            "protobuf"
-        };
-        assert_eq!(c.schema_encoding, schema_encoding, "schema encoding of {t}");
+        assert_eq!(c.schema_encoding, "protobuf", "schema encoding of {t}");
     }
     // 3 robots x (odometry, scan, points) + 3 estimators + 20 shared channels (incl. /mrl/inputs).
     assert_eq!(s.channels.len(), 3 * 3 + 3 + 20, "channels: {:#?}", s.channels);
@@ -146,10 +142,33 @@ fn decode_as(schema: &str, data: &[u8]) -> Result<(), String> {
         "foxglove.SceneUpdate" => d::<SceneUpdate>(data),
         "foxglove.Grid" => d::<Grid>(data),
         "foxglove.Log" => d::<Log>(data),
-        s if s.starts_with("mrl.") => serde_json::from_slice::<serde_json::Value>(data)
-            .map(|_| ())
-            .map_err(|e| e.to_string()),
         other => Err(format!("unexpected schema {other}")),
+    }
+}
+
+/// Fields of `m` (nested messages included) that its descriptor does not know.
+fn unknown_fields(m: &DynamicMessage) -> usize {
+    fn in_value(v: &Value) -> usize {
+        match v {
+            Value::Message(m) => unknown_fields(m),
+            Value::List(l) => l.iter().map(in_value).sum(),
+            _ => 0,
+        }
+    }
+    m.unknown_fields().count() + m.fields().map(|(_, v)| in_value(v)).sum::<usize>()
+}
+
+/// Decodes a message the way a viewer does, with nothing but the schema in the file (the
+/// descriptor set): every field must be known to it.
+fn decode_with_file_schema(schema: &mcap::Schema, data: &[u8]) -> Result<DynamicMessage, String> {
+    let pool = DescriptorPool::decode(schema.data.as_ref()).map_err(|e| e.to_string())?;
+    let desc = pool
+        .get_message_by_name(&schema.name)
+        .ok_or_else(|| format!("the descriptor set does not define {}", schema.name))?;
+    let m = DynamicMessage::decode(desc, data).map_err(|e| e.to_string())?;
+    match unknown_fields(&m) {
+        0 => Ok(m),
+        n => Err(format!("{n} fields unknown to the schema")),
     }
 }
 
@@ -160,15 +179,44 @@ fn every_message_decodes_with_its_schema() {
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
         let schema = m.channel.schema.as_ref().unwrap();
-        if schema.encoding == "protobuf" {
-            // The embedded descriptor set is the foxglove crate's own.
-            assert!(!schema.data.is_empty(), "{} has an empty descriptor", schema.name);
-        }
-        decode_as(&schema.name, &m.data)
+        assert_eq!(schema.encoding, "protobuf", "{}", schema.name);
+        decode_with_file_schema(schema, &m.data)
             .unwrap_or_else(|e| panic!("{} on {}: {e}", schema.name, m.channel.topic));
+        if schema.name.starts_with("foxglove.") {
+            decode_as(&schema.name, &m.data)
+                .unwrap_or_else(|e| panic!("{} on {}: {e}", schema.name, m.channel.topic));
+        }
         *decoded.entry(schema.name.clone()).or_insert(0) += 1;
     }
     assert_eq!(decoded.len(), 16, "schemas seen: {decoded:?}");
+    // The records read by the file's schema alone: the first MRL step with a belief carries
+    // its estimators by name, in the header's order.
+    let step = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(Result::unwrap)
+        .filter(|m| m.channel.topic == topic::MRL_STEP)
+        .map(|m| decode_with_file_schema(m.channel.schema.as_ref().unwrap(), &m.data).unwrap())
+        .find(|s| {
+            s.get_field_by_name("estimators")
+                .is_some_and(|v| !v.as_list().unwrap().is_empty())
+        })
+        .unwrap();
+    let estimators = step.get_field_by_name("estimators").unwrap();
+    let names: Vec<String> = estimators
+        .as_list()
+        .unwrap()
+        .iter()
+        .map(|e| {
+            e.as_message()
+                .unwrap()
+                .get_field_by_name("name")
+                .unwrap()
+                .as_str()
+                .unwrap()
+                .to_string()
+        })
+        .collect();
+    assert_eq!(names, common::ESTIMATORS);
     // Spot-check content: the first scan keeps its 667 ranges and an infinite no-return.
     let scan = mcap::MessageStream::new(&bytes)
         .unwrap()
@@ -188,7 +236,7 @@ fn bits<T: std::fmt::Debug>(v: &T) -> String {
 }
 
 #[test]
-fn mrl_steps_and_json_frames_round_trip_bit_exact() {
+fn mrl_steps_and_record_frames_round_trip_bit_exact() {
     let mut f = frames(2.0);
     // Awkward values in an MRL step: signed zero, subnormal, extremes, non-terminating binary.
     if let Some(AnyFrame::Step(s)) = f.iter_mut().find(|x| matches!(x, AnyFrame::Step(_))) {

@@ -26,7 +26,7 @@
 //! On the simulation thread [`RunRecorder::record`] only copies what it needs into a snapshot
 //! (the node's step output and inputs, the truth, the robots' estimates, camera events); the
 //! snapshots go in batches to a writer thread that builds the frames and writes the MCAP
-//! (JSON, protobuf, zstd), and hands copies of the frames to a second thread that feeds the
+//! (protobuf, zstd), and hands copies of the frames to a second thread that feeds the
 //! Rerun SDK. The queues are bounded, so a slow disk slows the run instead of filling the
 //! memory. The frames depend only on the simulation, never on the wall clock or on thread
 //! timing: the same world and seed give byte-identical MCAP files.

@@ -19,7 +19,7 @@ fn short_run(name: &str) -> RunDir {
 }
 
 #[test]
-fn mcap_of_a_short_run_lists_the_channels_with_protobuf_foxglove_views_and_json_records() {
+fn mcap_of_a_short_run_lists_the_channels_with_protobuf_foxglove_views_and_mrl_records() {
     let run = short_run("channels");
     let s = summary(run.mcap()).unwrap();
     assert!(
@@ -29,7 +29,7 @@ fn mcap_of_a_short_run_lists_the_channels_with_protobuf_foxglove_views_and_json_
     );
     assert_eq!(s.compressions, vec!["zstd".to_string()], "chunk compressions");
     assert!(s.chunk_count >= 1);
-    let json_records = [
+    let mrl_records = [
         ("/mrl/header", "mrl.RunHeader"),
         ("/truth/state", "mrl.Truth"),
         ("/robots/estimate", "mrl.RobotEstimate"),
@@ -61,7 +61,7 @@ fn mcap_of_a_short_run_lists_the_channels_with_protobuf_foxglove_views_and_json_
     for e in ESTIMATORS {
         views.push((format!("/uav/estimate/{e}"), "foxglove.Odometry"));
     }
-    for (topic, schema) in json_records {
+    for (topic, schema) in mrl_records {
         let c = s.channel(topic).unwrap_or_else(|| panic!("no channel {topic}"));
         assert_eq!(
             (
@@ -69,7 +69,7 @@ fn mcap_of_a_short_run_lists_the_channels_with_protobuf_foxglove_views_and_json_
                 c.schema_encoding.as_str(),
                 c.message_encoding.as_str()
             ),
-            (schema, "jsonschema", "json"),
+            (schema, "protobuf", "protobuf"),
             "{topic}"
         );
     }
@@ -87,7 +87,7 @@ fn mcap_of_a_short_run_lists_the_channels_with_protobuf_foxglove_views_and_json_
     }
     assert_eq!(
         s.channels.len(),
-        json_records.len() + views.len(),
+        mrl_records.len() + views.len(),
         "channels {:?}",
         s.channels.iter().map(|c| &c.topic).collect::<Vec<_>>()
     );

@@ -1,0 +1,707 @@
+//! The exact records in protobuf: the `mrl.*` channels of an MCAP recording, schema
+//! `proto/mrl.proto` (compiled by `build.rs`), converted to and from the plain
+//! [`crate::frames`] types.
+//!
+//! Every f64 travels as its IEEE-754 bits, so a record reads back bit for bit (signed zeros,
+//! subnormals, NaN and infinities included). A 3x3 matrix is 6 numbers, the upper triangle,
+//! when it is exactly symmetric (every covariance) and 9, row-major, otherwise.
+
+use prost::Message;
+
+use crate::codec::schema_name;
+
+use crate::frames::{
+    Belief, CameraRangeFrame, EstimatorMetrics, EstimatorState, FixFailureCounts, FixInput, FloorPatchInfo,
+    FormationFrame, Mat3, MeasurementUsed, MetricsFrame, MrlInputRecord, MrlInputsFrame, MrlStepFrame, Pose2,
+    Pose3, RangeInput, RobotEstimateFrame, RobotInfo, RobotMetrics, RunHeader, TriadChoice, TruthFrame,
+    UpdateOutcome, UpdateReportRecord, WallInfo,
+};
+
+/// The prost types generated from `proto/mrl.proto` (package `mrl`), for readers that want
+/// the records as protobuf messages rather than [`crate::frames`].
+#[allow(missing_docs, clippy::all)]
+pub mod proto {
+    include!(concat!(env!("OUT_DIR"), "/mrl.rs"));
+}
+
+/// The encoded `FileDescriptorSet` of `proto/mrl.proto`: the schema data of every `mrl.*`
+/// channel (schema encoding `protobuf`).
+pub const FILE_DESCRIPTOR_SET: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/mrl_descriptor_set.bin"));
+
+/// A frame type recorded as one protobuf message per frame.
+pub(crate) trait Record: Sized {
+    /// The protobuf message.
+    type Msg: Message + Default;
+    /// Its full name, the channel's schema name (`mrl.MrlStep`).
+    const SCHEMA: &'static str;
+
+    /// The frame as a message.
+    fn to_msg(&self) -> Self::Msg;
+
+    /// The message back to a frame; `Err` names the field that does not fit.
+    fn from_msg(msg: Self::Msg) -> Result<Self, String>;
+
+    /// Encodes the frame into `buf` (cleared first).
+    fn encode_into(&self, buf: &mut Vec<u8>) {
+        buf.clear();
+        let msg = self.to_msg();
+        buf.reserve(msg.encoded_len());
+        msg.encode_raw(buf);
+    }
+
+    /// Decodes a frame from a message's bytes.
+    fn decode(data: &[u8]) -> Result<Self, String> {
+        let msg = Self::Msg::decode(data).map_err(|e| format!("protobuf: {e}"))?;
+        Self::from_msg(msg)
+    }
+}
+
+fn is_symmetric(m: &Mat3) -> bool {
+    m[0][1].to_bits() == m[1][0].to_bits()
+        && m[0][2].to_bits() == m[2][0].to_bits()
+        && m[1][2].to_bits() == m[2][1].to_bits()
+}
+
+/// A matrix as 6 (upper triangle of a symmetric one) or 9 (row-major) numbers.
+fn mat3(m: &Mat3) -> Vec<f64> {
+    if is_symmetric(m) {
+        vec![m[0][0], m[0][1], m[0][2], m[1][1], m[1][2], m[2][2]]
+    } else {
+        m.iter().flatten().copied().collect()
+    }
+}
+
+fn mat3_from(v: &[f64], field: &str) -> Result<Mat3, String> {
+    match *v {
+        [xx, xy, xz, yy, yz, zz] => Ok([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]),
+        [a, b, c, d, e, f, g, h, i] => Ok([[a, b, c], [d, e, f], [g, h, i]]),
+        _ => Err(format!(
+            "{field} has {} numbers; a 3x3 matrix has 6 (upper triangle) or 9",
+            v.len()
+        )),
+    }
+}
+
+fn arr<const N: usize>(v: &[f64], field: &str) -> Result<[f64; N], String> {
+    v.try_into()
+        .map_err(|_| format!("{field} has {} numbers, not {N}", v.len()))
+}
+
+fn present<T>(v: Option<T>, field: &str) -> Result<T, String> {
+    v.ok_or_else(|| format!("{field} is missing"))
+}
+
+/// Converts each element of the repeated field `field`; an error names the element
+/// (`ranges[1].station_m ...`).
+fn each<T, U>(
+    items: impl IntoIterator<Item = T>,
+    field: &str,
+    mut convert: impl FnMut(T) -> Result<U, String>,
+) -> Result<Vec<U>, String> {
+    (items.into_iter().enumerate())
+        .map(|(i, item)| convert(item).map_err(|e| format!("{field}[{i}].{e}")))
+        .collect()
+}
+
+fn pose2(p: &Pose2) -> proto::Pose2 {
+    proto::Pose2 {
+        x_m: p.x_m,
+        y_m: p.y_m,
+        yaw_rad: p.yaw_rad,
+    }
+}
+
+fn pose2_from(p: &proto::Pose2) -> Pose2 {
+    Pose2 {
+        x_m: p.x_m,
+        y_m: p.y_m,
+        yaw_rad: p.yaw_rad,
+    }
+}
+
+fn pose3(p: &Pose3) -> proto::Pose3 {
+    proto::Pose3 {
+        position_m: p.position_m.to_vec(),
+        orientation_xyzw: p.orientation_xyzw.to_vec(),
+    }
+}
+
+fn pose3_from(p: &proto::Pose3, field: &str) -> Result<Pose3, String> {
+    Ok(Pose3 {
+        position_m: arr(&p.position_m, &format!("{field}.position_m"))?,
+        orientation_xyzw: arr(&p.orientation_xyzw, &format!("{field}.orientation_xyzw"))?,
+    })
+}
+
+fn belief(b: &Belief) -> proto::Belief {
+    proto::Belief {
+        position_m: b.position_m.to_vec(),
+        velocity_mps: b.velocity_mps.to_vec(),
+        position_cov_m2: mat3(&b.position_cov_m2),
+        velocity_cov_m2ps2: mat3(&b.velocity_cov_m2ps2),
+    }
+}
+
+fn belief_from(b: &proto::Belief, field: &str) -> Result<Belief, String> {
+    Ok(Belief {
+        position_m: arr(&b.position_m, &format!("{field}.position_m"))?,
+        velocity_mps: arr(&b.velocity_mps, &format!("{field}.velocity_mps"))?,
+        position_cov_m2: mat3_from(&b.position_cov_m2, &format!("{field}.position_cov_m2"))?,
+        velocity_cov_m2ps2: mat3_from(&b.velocity_cov_m2ps2, &format!("{field}.velocity_cov_m2ps2"))?,
+    })
+}
+
+impl Record for RunHeader {
+    type Msg = proto::RunHeader;
+    const SCHEMA: &'static str = schema_name::RUN_HEADER;
+
+    fn to_msg(&self) -> proto::RunHeader {
+        proto::RunHeader {
+            world_name: self.world_name.clone(),
+            seed: self.seed,
+            robots: self
+                .robots
+                .iter()
+                .map(|r| proto::RobotInfo {
+                    id: r.id,
+                    radius_m: r.radius_m,
+                    height_m: r.height_m,
+                })
+                .collect(),
+            walls: self
+                .walls
+                .iter()
+                .map(|w| proto::WallInfo {
+                    start_m: w.start_m.to_vec(),
+                    end_m: w.end_m.to_vec(),
+                    thickness_m: w.thickness_m,
+                    height_m: w.height_m,
+                })
+                .collect(),
+            floor_patches: self
+                .floor_patches
+                .iter()
+                .map(|p| proto::FloorPatchInfo {
+                    min_m: p.min_m.to_vec(),
+                    max_m: p.max_m.to_vec(),
+                    mu: p.mu,
+                })
+                .collect(),
+            uav_arm_length_m: self.uav_arm_length_m,
+            estimators: self.estimators.clone(),
+            active_estimator: self.active_estimator.clone(),
+            settings_json: self.settings_json.clone(),
+        }
+    }
+
+    fn from_msg(m: proto::RunHeader) -> Result<Self, String> {
+        let walls = each(&m.walls, "walls", |w| {
+            Ok(WallInfo {
+                start_m: arr(&w.start_m, "start_m")?,
+                end_m: arr(&w.end_m, "end_m")?,
+                thickness_m: w.thickness_m,
+                height_m: w.height_m,
+            })
+        })?;
+        let floor_patches = each(&m.floor_patches, "floor_patches", |p| {
+            Ok(FloorPatchInfo {
+                min_m: arr(&p.min_m, "min_m")?,
+                max_m: arr(&p.max_m, "max_m")?,
+                mu: p.mu,
+            })
+        })?;
+        Ok(Self {
+            robots: m
+                .robots
+                .iter()
+                .map(|r| RobotInfo {
+                    id: r.id,
+                    radius_m: r.radius_m,
+                    height_m: r.height_m,
+                })
+                .collect(),
+            walls,
+            floor_patches,
+            world_name: m.world_name,
+            seed: m.seed,
+            uav_arm_length_m: m.uav_arm_length_m,
+            estimators: m.estimators,
+            active_estimator: m.active_estimator,
+            settings_json: m.settings_json,
+        })
+    }
+}
+
+impl Record for TruthFrame {
+    type Msg = proto::Truth;
+    const SCHEMA: &'static str = schema_name::TRUTH;
+
+    fn to_msg(&self) -> proto::Truth {
+        proto::Truth {
+            t_ns: self.t_ns,
+            robots: self.robots.iter().map(pose2).collect(),
+            uav: Some(pose3(&self.uav)),
+            uav_velocity_mps: self.uav_velocity_mps.to_vec(),
+            uav_setpoint_m: self.uav_setpoint_m.map_or_else(Vec::new, |s| s.to_vec()),
+        }
+    }
+
+    fn from_msg(m: proto::Truth) -> Result<Self, String> {
+        Ok(Self {
+            t_ns: m.t_ns,
+            robots: m.robots.iter().map(pose2_from).collect(),
+            uav: pose3_from(&present(m.uav, "uav")?, "uav")?,
+            uav_velocity_mps: arr(&m.uav_velocity_mps, "uav_velocity_mps")?,
+            uav_setpoint_m: if m.uav_setpoint_m.is_empty() {
+                None
+            } else {
+                Some(arr(&m.uav_setpoint_m, "uav_setpoint_m")?)
+            },
+        })
+    }
+}
+
+impl Record for RobotEstimateFrame {
+    type Msg = proto::RobotEstimate;
+    const SCHEMA: &'static str = schema_name::ROBOT_ESTIMATE;
+
+    fn to_msg(&self) -> proto::RobotEstimate {
+        proto::RobotEstimate {
+            t_ns: self.t_ns,
+            robot_id: self.robot_id,
+            pose: Some(pose2(&self.pose)),
+            covariance: mat3(&self.covariance),
+        }
+    }
+
+    fn from_msg(m: proto::RobotEstimate) -> Result<Self, String> {
+        Ok(Self {
+            t_ns: m.t_ns,
+            robot_id: m.robot_id,
+            pose: pose2_from(&present(m.pose, "pose")?),
+            covariance: mat3_from(&m.covariance, "covariance")?,
+        })
+    }
+}
+
+impl Record for CameraRangeFrame {
+    type Msg = proto::CameraRange;
+    const SCHEMA: &'static str = schema_name::CAMERA_RANGE;
+
+    fn to_msg(&self) -> proto::CameraRange {
+        proto::CameraRange {
+            t_ns: self.t_ns,
+            robot_id: self.robot_id,
+            range_m: self.range_m,
+            range_var_m2: self.range_var_m2,
+            station_m: self.station_m.to_vec(),
+            station_cov_m2: mat3(&self.station_cov_m2),
+        }
+    }
+
+    fn from_msg(m: proto::CameraRange) -> Result<Self, String> {
+        Ok(Self {
+            t_ns: m.t_ns,
+            robot_id: m.robot_id,
+            range_m: m.range_m,
+            range_var_m2: m.range_var_m2,
+            station_m: arr(&m.station_m, "station_m")?,
+            station_cov_m2: mat3_from(&m.station_cov_m2, "station_cov_m2")?,
+        })
+    }
+}
+
+fn range_input(r: &RangeInput) -> proto::RangeInput {
+    proto::RangeInput {
+        robot_id: r.robot_id,
+        station_m: r.station_m.to_vec(),
+        station_cov_m2: mat3(&r.station_cov_m2),
+        range_m: r.range_m,
+        range_var_m2: r.range_var_m2,
+        fresh: r.fresh,
+        measured_t_ns: r.measured_t_ns,
+    }
+}
+
+fn range_input_from(r: &proto::RangeInput) -> Result<RangeInput, String> {
+    Ok(RangeInput {
+        robot_id: r.robot_id,
+        station_m: arr(&r.station_m, "station_m")?,
+        station_cov_m2: mat3_from(&r.station_cov_m2, "station_cov_m2")?,
+        range_m: r.range_m,
+        range_var_m2: r.range_var_m2,
+        fresh: r.fresh,
+        measured_t_ns: r.measured_t_ns,
+    })
+}
+
+fn estimator_state(e: &EstimatorState) -> proto::EstimatorState {
+    use proto::estimator_state::Outcome;
+    proto::EstimatorState {
+        name: e.name.clone(),
+        reset: e.reset.as_ref().map(belief),
+        predicted: e.predicted,
+        measurement: match e.measurement {
+            MeasurementUsed::None => proto::MeasurementUsed::None,
+            MeasurementUsed::Fix => proto::MeasurementUsed::Fix,
+            MeasurementUsed::Ranges => proto::MeasurementUsed::Ranges,
+        } as i32,
+        outcome: match &e.outcome {
+            UpdateOutcome::NotUpdated => None,
+            UpdateOutcome::Accepted(r) => Some(Outcome::Accepted(proto::UpdateReport {
+                nis: r.nis,
+                dof: r.dof,
+                accepted: r.accepted,
+                rejected: r.rejected,
+                ess: r.ess,
+                recovered: r.recovered,
+            })),
+            UpdateOutcome::Gated { nis, threshold } => Some(Outcome::Gated(proto::Gated {
+                nis: *nis,
+                threshold: *threshold,
+            })),
+            UpdateOutcome::Failed { error } => Some(Outcome::Failed(error.clone())),
+        },
+        belief: e.belief.as_ref().map(belief),
+        nees: e.nees,
+    }
+}
+
+fn estimator_state_from(e: proto::EstimatorState) -> Result<EstimatorState, String> {
+    use proto::estimator_state::Outcome;
+    let measurement = match proto::MeasurementUsed::try_from(e.measurement) {
+        Ok(proto::MeasurementUsed::None) => MeasurementUsed::None,
+        Ok(proto::MeasurementUsed::Fix) => MeasurementUsed::Fix,
+        Ok(proto::MeasurementUsed::Ranges) => MeasurementUsed::Ranges,
+        Err(_) => return Err(format!("measurement {} is not a MeasurementUsed", e.measurement)),
+    };
+    Ok(EstimatorState {
+        reset: e.reset.as_ref().map(|b| belief_from(b, "reset")).transpose()?,
+        predicted: e.predicted,
+        measurement,
+        outcome: match e.outcome {
+            None => UpdateOutcome::NotUpdated,
+            Some(Outcome::Accepted(r)) => UpdateOutcome::Accepted(UpdateReportRecord {
+                nis: r.nis,
+                dof: r.dof,
+                accepted: r.accepted,
+                rejected: r.rejected,
+                ess: r.ess,
+                recovered: r.recovered,
+            }),
+            Some(Outcome::Gated(g)) => UpdateOutcome::Gated {
+                nis: g.nis,
+                threshold: g.threshold,
+            },
+            Some(Outcome::Failed(error)) => UpdateOutcome::Failed { error },
+        },
+        belief: e.belief.as_ref().map(|b| belief_from(b, "belief")).transpose()?,
+        nees: e.nees,
+        name: e.name,
+    })
+}
+
+impl Record for MrlStepFrame {
+    type Msg = proto::MrlStep;
+    const SCHEMA: &'static str = schema_name::MRL_STEP;
+
+    fn to_msg(&self) -> proto::MrlStep {
+        let f = &self.fix_failures;
+        proto::MrlStep {
+            t_ns: self.t_ns,
+            step: self.step,
+            dt_s: self.dt_s,
+            u_t_mps: self.u_t_mps.to_vec(),
+            triad: self.triad.map(|t| proto::TriadChoice {
+                robots: t.robots.to_vec(),
+                number: t.number,
+            }),
+            fix: self.fix.map(|x| proto::FixInput {
+                z_m: x.z_m.to_vec(),
+                q_t_m2: mat3(&x.q_t_m2),
+            }),
+            ranges: self.ranges.iter().map(range_input).collect(),
+            fix_failures: (!f.is_zero()).then_some(proto::FixFailureCounts {
+                collinear: f.collinear,
+                no_intersection: f.no_intersection,
+                no_real_height: f.no_real_height,
+                other: f.other,
+            }),
+            estimators: self.estimators.iter().map(estimator_state).collect(),
+        }
+    }
+
+    fn from_msg(m: proto::MrlStep) -> Result<Self, String> {
+        let triad = match m.triad {
+            None => None,
+            Some(t) => Some(TriadChoice {
+                robots: t
+                    .robots
+                    .as_slice()
+                    .try_into()
+                    .map_err(|_| format!("triad.robots has {} ids, not 3", t.robots.len()))?,
+                number: t.number,
+            }),
+        };
+        let fix = match m.fix {
+            None => None,
+            Some(x) => Some(FixInput {
+                z_m: arr(&x.z_m, "fix.z_m")?,
+                q_t_m2: mat3_from(&x.q_t_m2, "fix.q_t_m2")?,
+            }),
+        };
+        let f = m.fix_failures.unwrap_or_default();
+        Ok(Self {
+            t_ns: m.t_ns,
+            step: m.step,
+            dt_s: m.dt_s,
+            u_t_mps: arr(&m.u_t_mps, "u_t_mps")?,
+            triad,
+            fix,
+            ranges: each(&m.ranges, "ranges", range_input_from)?,
+            fix_failures: FixFailureCounts {
+                collinear: f.collinear,
+                no_intersection: f.no_intersection,
+                no_real_height: f.no_real_height,
+                other: f.other,
+            },
+            estimators: each(m.estimators, "estimators", estimator_state_from)?,
+        })
+    }
+}
+
+impl Record for MrlInputsFrame {
+    type Msg = proto::MrlInputs;
+    const SCHEMA: &'static str = schema_name::MRL_INPUTS;
+
+    fn to_msg(&self) -> proto::MrlInputs {
+        use proto::mrl_input::Input;
+        let input = |r: &MrlInputRecord| proto::MrlInput {
+            input: Some(match *r {
+                MrlInputRecord::Pose {
+                    robot_index,
+                    t_ns,
+                    station_m,
+                    station_cov_m2,
+                } => Input::Pose(proto::PoseInput {
+                    robot_index,
+                    t_ns,
+                    station_m: station_m.to_vec(),
+                    station_cov_m2: mat3(&station_cov_m2),
+                }),
+                MrlInputRecord::Range {
+                    robot_index,
+                    t_ns,
+                    range_m,
+                    sigma_m,
+                } => Input::Range(proto::RangeReading {
+                    robot_index,
+                    t_ns,
+                    range_m,
+                    sigma_m,
+                }),
+            }),
+        };
+        proto::MrlInputs {
+            t_ns: self.t_ns,
+            step: self.step,
+            u_t_mps: self.u_t_mps.to_vec(),
+            inputs: self.inputs.iter().map(input).collect(),
+            beliefs_fnv1a: self.beliefs_fnv1a,
+        }
+    }
+
+    fn from_msg(m: proto::MrlInputs) -> Result<Self, String> {
+        use proto::mrl_input::Input;
+        let input = |r: &proto::MrlInput| -> Result<MrlInputRecord, String> {
+            match &r.input {
+                Some(Input::Pose(p)) => Ok(MrlInputRecord::Pose {
+                    robot_index: p.robot_index,
+                    t_ns: p.t_ns,
+                    station_m: arr(&p.station_m, "pose.station_m")?,
+                    station_cov_m2: mat3_from(&p.station_cov_m2, "pose.station_cov_m2")?,
+                }),
+                Some(Input::Range(g)) => Ok(MrlInputRecord::Range {
+                    robot_index: g.robot_index,
+                    t_ns: g.t_ns,
+                    range_m: g.range_m,
+                    sigma_m: g.sigma_m,
+                }),
+                None => Err("input is missing (neither pose nor range)".into()),
+            }
+        };
+        Ok(Self {
+            t_ns: m.t_ns,
+            step: m.step,
+            u_t_mps: arr(&m.u_t_mps, "u_t_mps")?,
+            inputs: each(&m.inputs, "inputs", input)?,
+            beliefs_fnv1a: m.beliefs_fnv1a,
+        })
+    }
+}
+
+impl Record for MetricsFrame {
+    type Msg = proto::Metrics;
+    const SCHEMA: &'static str = schema_name::METRICS;
+
+    fn to_msg(&self) -> proto::Metrics {
+        proto::Metrics {
+            t_ns: self.t_ns,
+            step: self.step,
+            estimators: self
+                .estimators
+                .iter()
+                .map(|e| proto::EstimatorMetrics {
+                    name: e.name.clone(),
+                    error_m: e.error_m.to_vec(),
+                    nees: e.nees,
+                    nis: e.nis,
+                })
+                .collect(),
+            robots: self
+                .robots
+                .iter()
+                .map(|r| proto::RobotMetrics {
+                    robot_id: r.robot_id,
+                    error_xy_m: r.error_xy_m.to_vec(),
+                    error_yaw_rad: r.error_yaw_rad,
+                })
+                .collect(),
+            dop: self.dop,
+            sep_m: self.sep_m,
+            solvability: self.solvability,
+            triad_number: self.triad_number,
+        }
+    }
+
+    fn from_msg(m: proto::Metrics) -> Result<Self, String> {
+        let estimators = each(m.estimators, "estimators", |e| {
+            Ok(EstimatorMetrics {
+                error_m: arr(&e.error_m, "error_m")?,
+                name: e.name,
+                nees: e.nees,
+                nis: e.nis,
+            })
+        })?;
+        let robots = each(&m.robots, "robots", |r| {
+            Ok(RobotMetrics {
+                robot_id: r.robot_id,
+                error_xy_m: arr(&r.error_xy_m, "error_xy_m")?,
+                error_yaw_rad: r.error_yaw_rad,
+            })
+        })?;
+        Ok(Self {
+            t_ns: m.t_ns,
+            step: m.step,
+            estimators,
+            robots,
+            dop: m.dop,
+            sep_m: m.sep_m,
+            solvability: m.solvability,
+            triad_number: m.triad_number,
+        })
+    }
+}
+
+impl Record for FormationFrame {
+    type Msg = proto::Formation;
+    const SCHEMA: &'static str = schema_name::FORMATION;
+
+    fn to_msg(&self) -> proto::Formation {
+        proto::Formation {
+            t_ns: self.t_ns,
+            center_m: self.center_m.to_vec(),
+            heading_rad: self.heading_rad,
+            u_c: self.u_c.to_vec(),
+            solvability: self.solvability,
+        }
+    }
+
+    fn from_msg(m: proto::Formation) -> Result<Self, String> {
+        Ok(Self {
+            t_ns: m.t_ns,
+            center_m: arr(&m.center_m, "center_m")?,
+            heading_rad: m.heading_rad,
+            u_c: arr(&m.u_c, "u_c")?,
+            solvability: m.solvability,
+        })
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+mod tests {
+    use super::*;
+
+    fn bits(m: &Mat3) -> Vec<u64> {
+        m.iter().flatten().map(|x| x.to_bits()).collect()
+    }
+
+    #[test]
+    fn matrices_round_trip_bit_for_bit_in_both_forms() {
+        let sym = [
+            [0.1 + 0.2, -1e-300, 3.0],
+            [-1e-300, 7.5e12, -0.0],
+            [3.0, -0.0, f64::NAN],
+        ];
+        let full = [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [7.0, 8.0, 9.000000000000002]];
+        assert_eq!(mat3(&sym).len(), 6, "upper triangle");
+        assert_eq!(mat3(&full).len(), 9, "row-major");
+        // -0.0 and 0.0 differ in bits: not symmetric.
+        let signed = [[1.0, 0.0, 0.0], [-0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        assert_eq!(mat3(&signed).len(), 9);
+        for m in [sym, full, signed] {
+            assert_eq!(bits(&mat3_from(&mat3(&m), "m").unwrap()), bits(&m));
+        }
+    }
+
+    #[test]
+    fn malformed_fields_are_named() {
+        let e = mat3_from(&[1.0; 5], "station_cov_m2").unwrap_err();
+        assert!(e.contains("station_cov_m2 has 5 numbers"), "{e}");
+        let step = proto::MrlStep {
+            u_t_mps: vec![0.0; 3],
+            ranges: vec![
+                proto::RangeInput {
+                    station_m: vec![0.0; 3],
+                    station_cov_m2: vec![0.0; 6],
+                    ..Default::default()
+                },
+                proto::RangeInput {
+                    station_m: vec![0.0; 2],
+                    station_cov_m2: vec![0.0; 6],
+                    ..Default::default()
+                },
+            ],
+            ..Default::default()
+        };
+        let e = MrlStepFrame::decode(&step.encode_to_vec()).unwrap_err();
+        assert_eq!(e, "ranges[1].station_m has 2 numbers, not 3");
+        let e = TruthFrame::decode(&proto::Truth::default().encode_to_vec()).unwrap_err();
+        assert_eq!(e, "uav is missing");
+        let e = MrlStepFrame::decode(b"\x0a\xff").unwrap_err();
+        assert!(e.starts_with("protobuf: "), "{e}");
+    }
+
+    #[test]
+    fn gate_values_that_are_not_finite_round_trip() {
+        let state = EstimatorState {
+            name: "ekf".into(),
+            reset: None,
+            predicted: true,
+            measurement: MeasurementUsed::Fix,
+            outcome: UpdateOutcome::Gated {
+                nis: f64::NAN,
+                threshold: f64::INFINITY,
+            },
+            belief: None,
+            nees: Some(-0.0),
+        };
+        let back = estimator_state_from(estimator_state(&state)).unwrap();
+        let UpdateOutcome::Gated { nis, threshold } = back.outcome else {
+            panic!("{:?}", back.outcome)
+        };
+        assert!(nis.is_nan() && threshold == f64::INFINITY);
+        assert_eq!(back.nees.map(f64::to_bits), Some((-0.0f64).to_bits()));
+    }
+}

@@ -1026,6 +1026,16 @@ fn triad_geometry(out: &MrlStepOutput) -> Option<TriadGeometry> {
 /// The writer thread: builds and writes every snapshot in order; after the first error it
 /// only drains the queue; always finishes the recorder (so the files are complete) and returns
 /// the first error.
+/// Lowers the calling thread's scheduling priority to the least (nice 19 on Linux), best
+/// effort: the recording is background work. On a machine with fewer free cores than busy
+/// threads the simulation loop then keeps its core and the writers take what is left (they
+/// catch up at the bounded queue and at the end) instead of the scheduler sharing every core
+/// evenly between the loop and four writer threads. Measured on rt_circle, 2 cores: see the
+/// README's performance table. Nothing recorded depends on it.
+fn background_priority() {
+    let _ = thread_priority::set_current_thread_priority(thread_priority::ThreadPriority::Min);
+}
+
 fn writer_thread(
     mut builder: FrameBuilder,
     rx: Receiver<Vec<Snapshot>>,
@@ -1099,29 +1109,58 @@ impl RunRecorder {
         header: RunHeader,
         options: &RecordOptions,
     ) -> Result<Self, RecordingError> {
-        let sink = Tee::create(&header, options)?;
         let world = sim.world();
         let rates = &world.recording;
         let n = sim.robots.len();
-        let builder = FrameBuilder {
-            sink,
-            ids: sim.robots.iter().map(|r| r.id).collect(),
-            camera_height_m: world.sensors.camera.mount_height_m,
-            steps: 0,
-            last_output: None,
-            last_triad: None,
-            last_q_t: None,
-            tracking: vec![TrackState::default(); header.estimators.len()],
-            cameras: vec![CameraState::Ranging; n],
-            header,
-        };
+        let ids: Vec<u32> = sim.robots.iter().map(|r| r.id).collect();
+        let camera_height_m = world.sensors.camera.mount_height_m;
         let (tx, rx) = sync_channel(QUEUE_STEPS / BATCH_SNAPSHOTS);
+        let (opened_tx, opened_rx) = sync_channel(1);
         let failed = Arc::new(AtomicBool::new(false));
         let flag = Arc::clone(&failed);
+        let options = options.clone();
         let worker = std::thread::Builder::new()
             .name("mrl-recorder".into())
-            .spawn(move || writer_thread(builder, rx, flag))
+            .spawn(move || {
+                // The writers are opened here, after the priority is lowered, so that the
+                // threads they start (the Rerun writer's and the Rerun SDK's) inherit it.
+                background_priority();
+                let sink = match Tee::create(&header, &options) {
+                    Ok(sink) => sink,
+                    Err(e) => {
+                        let _ = opened_tx.send(Err(e));
+                        return Ok(0);
+                    }
+                };
+                let _ = opened_tx.send(Ok(()));
+                let builder = FrameBuilder {
+                    sink,
+                    ids,
+                    camera_height_m,
+                    steps: 0,
+                    last_output: None,
+                    last_triad: None,
+                    last_q_t: None,
+                    tracking: vec![TrackState::default(); header.estimators.len()],
+                    cameras: vec![CameraState::Ranging; n],
+                    header,
+                };
+                writer_thread(builder, rx, flag)
+            })
             .map_err(|e| RecordingError::io("<recorder thread>", e))?;
+        // A file that cannot be created is reported here, at once.
+        match opened_rx.recv() {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => {
+                let _ = worker.join();
+                return Err(e);
+            }
+            Err(_) => {
+                let _ = worker.join();
+                let gone = std::io::Error::other("stopped while opening the files");
+                return Err(RecordingError::io("<recorder thread>", gone));
+            }
+        }
         let mut recorder = Self {
             tx: Some(tx),
             worker: Some(worker),

@@ -1,10 +1,11 @@
 //! Runs batches of 200 predict + fix updates of the particle filter and prints
 //! the time per update (also a driver for instruction-count profiling, e.g.
 //! `valgrind --tool=cachegrind`):
-//! `cargo run --release -p localization --example pf_cost -- 5000 [pool] [batches]`.
+//! `cargo run --release -p localization --example pf_cost -- 5000 [pool|awake] [batches]`.
 //! With `pool` the filter runs on a thread of a default rayon pool (inside
-//! `ThreadPool::install`, as `mrl replay` calls it), where its chunk loops go
-//! parallel from two chunks. Every batch restarts from the same seed, so the
+//! `ThreadPool::install`), where its chunk loops go parallel from two chunks;
+//! with `awake` also inside `on_awake_pool`, which keeps the pool's other
+//! threads spinning (as `mrl replay` runs it). Every batch restarts from the same seed, so the
 //! printed final mean is the same for every batch; the minimum over the
 //! batches is the number to compare on a noisy machine.
 //!
@@ -17,7 +18,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use localization::estimator::{InitialState, PositionEstimator};
-use localization::particle_filter::{ParticleFilter, ParticleFilterConfig};
+use localization::particle_filter::{ParticleFilter, ParticleFilterConfig, on_awake_pool};
 use nalgebra::{Matrix3, Vector3};
 
 /// 200 predict + fix updates from seed 3; returns seconds per update and the final mean.
@@ -58,7 +59,8 @@ fn batch(particles: usize) -> (f64, Vector3<f64>) {
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let particles = args.get(1).map_or(5000, |a| a.parse().expect("particles"));
-    let on_pool = args.iter().any(|a| a == "pool");
+    let awake = args.iter().any(|a| a == "awake");
+    let on_pool = awake || args.iter().any(|a| a == "pool");
     let batches = args
         .get(2..)
         .and_then(|rest| rest.iter().find_map(|a| a.parse::<usize>().ok()))
@@ -69,7 +71,7 @@ fn main() {
         rayon::ThreadPoolBuilder::new()
             .build()
             .expect("pool")
-            .install(run)
+            .install(|| if awake { on_awake_pool(run) } else { run() })
     } else {
         run()
     };
@@ -77,7 +79,11 @@ fn main() {
     us.sort_by(f64::total_cmp);
     println!(
         "{particles} particles{}: {:.1} us per update (min of {batches}, median {:.1}); final mean {:?}",
-        if on_pool { " on the pool" } else { "" },
+        match (on_pool, awake) {
+            (true, true) => " on the pool, kept awake",
+            (true, false) => " on the pool",
+            _ => "",
+        },
         us[0],
         us[us.len() / 2],
         results[0].1

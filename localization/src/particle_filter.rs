@@ -2,6 +2,8 @@
 //! the velocity model, weighted by the trilateration fix, systematically
 //! resampled and refilled with the optimal covariance `R'_t`.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use nalgebra::{Matrix3, Vector3};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
@@ -46,7 +48,8 @@ pub const CHUNK: usize = 512;
 /// own threads (inside `ThreadPool::install` or `rayon::scope`, as `mrl
 /// replay` runs), a pass runs on the caller and the other threads steal
 /// chunks, so it goes parallel from two chunks: 54 us instead of 104 us for
-/// 5000 particles (quiet VM).
+/// 5000 particles (quiet VM), as long as the other threads are awake when
+/// the update forks (see [`on_awake_pool`]).
 pub const PARALLEL_CHUNKS: usize = 32;
 
 /// How Alg. 4 fills the particle set after resampling.
@@ -795,6 +798,59 @@ fn in_parallel(m: usize) -> bool {
     chunks >= needed && rayon::current_num_threads() > 1
 }
 
+/// Runs `f` on a thread of rayon's global pool (the caller waits; on the
+/// calling thread if it is one of the pool's) with every other thread of the
+/// pool kept awake until `f` returns, so that the particle loops of an
+/// update called from `f` are shared without waking a sleeping worker first.
+///
+/// Each other thread runs a spinner task that executes whatever it can steal
+/// (`rayon::yield_now`) until `f` is done. Worth it when `f` calls a
+/// parallel update every few tens of microseconds, as `mrl replay` does: an
+/// idle rayon worker falls asleep within that time, and its wake-up costs
+/// the update most of what the second core saves (measured with
+/// `examples/pf_cost.rs -- 5000 pool 10` on the project's 2-core VM: 62 us
+/// per update back to back, 90 us with `GAP_US=20`, 101 us with 50-100 us
+/// gaps; sequential 104 us). The spinners take the other cores for the
+/// duration of `f`. The results do not depend on them (see [`CHUNK`]).
+///
+/// This cannot hang. A spinner that runs on `f`'s own thread (which happens
+/// only once `f` has returned and the scope waits for its tasks) returns at
+/// once. And a spinner never runs beneath work that `f` waits for: rayon's
+/// thieves take the oldest task of a queue, and the spinners are queued
+/// before any of `f`'s parallel work, so no piece of it leaves `f`'s thread
+/// before the spinners have; that also holds with several such calls in the
+/// pool at once, so their spinners cannot wait on each other in a cycle. A
+/// panic in `f` stops the spinners too.
+pub fn on_awake_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    let done = &AtomicBool::new(false);
+    rayon::scope(|s| {
+        let caller = rayon::current_thread_index();
+        for _ in 1..rayon::current_num_threads() {
+            s.spawn(move |_| {
+                if rayon::current_thread_index() == caller {
+                    return;
+                }
+                while !done.load(Ordering::Acquire) {
+                    if rayon::yield_now() != Some(rayon::Yield::Executed) {
+                        std::hint::spin_loop();
+                    }
+                }
+            });
+        }
+        let _done = SetOnDrop(done);
+        f()
+    })
+}
+
+/// Sets its flag when dropped (on return and on a panic alike).
+struct SetOnDrop<'a>(&'a AtomicBool);
+
+impl Drop for SetOnDrop<'_> {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Release);
+    }
+}
+
 /// One chunk's share of an update: its random seed and partial sums.
 #[derive(Debug, Clone, Copy, Default)]
 struct ChunkPartial {
@@ -992,25 +1048,34 @@ mod tests {
         assert!(err < 0.03, "error {err} m after 20 range updates");
     }
 
-    /// Runs 30 predict + fix steps and returns the estimate.
-    fn run_chunked(threads: usize, particles: usize) -> Estimate {
+    /// 30 predict + fix steps on the calling thread; the estimate.
+    fn run_inner(particles: usize) -> Estimate {
+        let config = ParticleFilterConfig {
+            particles,
+            ..Default::default()
+        };
+        let mut pf = ParticleFilter::new(config, &start(), 21).unwrap();
+        let q = Matrix3::new(0.01, 0.002, 0.0, 0.002, 0.012, 0.0, 0.0, 0.0, 0.003);
+        for k in 0..30 {
+            pf.predict(&Vector3::new(0.1, -0.05, 0.0), 0.01).unwrap();
+            let z = Vector3::new(0.001 * k as f64, -0.0005 * k as f64, 1.5 + 0.01 * (k % 3) as f64);
+            pf.update_fix(&z, &q).unwrap();
+        }
+        pf.estimate()
+    }
+
+    /// [`run_inner`] on a pool of `threads` (within [`on_awake_pool`] if `awake`).
+    fn run_chunked(threads: usize, particles: usize, awake: bool) -> Estimate {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
             .unwrap();
         pool.install(|| {
-            let config = ParticleFilterConfig {
-                particles,
-                ..Default::default()
-            };
-            let mut pf = ParticleFilter::new(config, &start(), 21).unwrap();
-            let q = Matrix3::new(0.01, 0.002, 0.0, 0.002, 0.012, 0.0, 0.0, 0.0, 0.003);
-            for k in 0..30 {
-                pf.predict(&Vector3::new(0.1, -0.05, 0.0), 0.01).unwrap();
-                let z = Vector3::new(0.001 * k as f64, -0.0005 * k as f64, 1.5 + 0.01 * (k % 3) as f64);
-                pf.update_fix(&z, &q).unwrap();
+            if awake {
+                on_awake_pool(|| run_inner(particles))
+            } else {
+                run_inner(particles)
             }
-            pf.estimate()
         })
     }
 
@@ -1019,11 +1084,34 @@ mod tests {
         // Run on the pool's threads, parallel from two chunks on; each set has a partial last
         // chunk.
         for m in [2 * CHUNK + CHUNK / 2, PARALLEL_CHUNKS * CHUNK + CHUNK / 2] {
-            let one = run_chunked(1, m);
-            let two = run_chunked(2, m);
-            let three = run_chunked(3, m);
-            assert_eq!(one, two, "{m} particles");
-            assert_eq!(one, three, "{m} particles");
+            let one = run_chunked(1, m, false);
+            for (threads, awake) in [(2, false), (3, false), (1, true), (2, true), (3, true)] {
+                let other = run_chunked(threads, m, awake);
+                assert_eq!(one, other, "{m} particles, {threads} threads, awake {awake}");
+            }
+        }
+    }
+
+    #[test]
+    fn awake_pool_returns_and_stops_its_spinners_on_a_panic() {
+        for threads in [1, 2, 3] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            assert_eq!(pool.install(|| on_awake_pool(|| 7)), 7);
+            let panicked = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                pool.install(|| on_awake_pool(|| panic!("inside")))
+            }));
+            assert!(panicked.is_err(), "{threads} threads");
+            // Two at once from outside the pool: neither waits on the other's spinners.
+            let (a, b) = std::thread::scope(|s| {
+                let a = s.spawn(|| pool.install(|| on_awake_pool(|| run_inner(2 * CHUNK + 1))));
+                let b = s.spawn(|| pool.install(|| on_awake_pool(|| run_inner(3 * CHUNK + 1))));
+                (a.join().unwrap(), b.join().unwrap())
+            });
+            assert_eq!(a, run_inner(2 * CHUNK + 1), "{threads} threads");
+            assert_eq!(b, run_inner(3 * CHUNK + 1), "{threads} threads");
         }
     }
 

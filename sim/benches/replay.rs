@@ -14,6 +14,12 @@
 //!
 //! The speed-ups are `run_recorded` over a replay row (and over `read` + the row, for the
 //! whole `mrl replay` command).
+//!
+//! The replay rows run as `mrl replay` does, inside `on_awake_pool` (`replay()`): the pool's
+//! other threads spin for the replay's duration, stealing the particle filter's chunks as
+//! soon as an update forks them, instead of falling asleep between two updates (about 17
+//! MRL steps apart) and paying a wake-up per parallel pass. They take the other cores for
+//! as long as the replay lasts: with the machine loaded (another build), the rows swing.
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
 
 mod support;

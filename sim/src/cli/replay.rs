@@ -10,6 +10,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
+use localization::particle_filter::on_awake_pool;
 use recordings::{McapReader, Recording, Records};
 
 use super::{CliError, bad_input, failed};
@@ -214,12 +215,20 @@ pub enum ReplayError {
 /// Runs on a thread of rayon's global pool (the caller waits), so that the particle filter's
 /// passes over several thousand particles fork cheaply onto the other threads
 /// (`localization::particle_filter::PARALLEL_CHUNKS`); the results do not depend on it.
+///
+/// The pool's other threads are kept spinning for the replay's duration
+/// ([`on_awake_pool`]): between two fix updates (about 17 MRL steps) an idle rayon worker
+/// falls asleep, and waking it costs each parallel pass most of what the second core saves
+/// (`examples/pf_cost.rs` of `localization`, 5000 particles on the 2-core VM: 62 us per
+/// update back to back, 90-101 us with a 20-100 us gap before each, 104 us sequential).
+/// The spinners steal the passes' chunks as soon as they are forked and return when the
+/// replay does.
 pub fn replay<'a>(
     recording: &'a Recording,
     config: &MrlConfig,
     compare: bool,
 ) -> Result<Replayed<'a>, ReplayError> {
-    rayon::scope(|_| replay_here(recording, config, compare))
+    on_awake_pool(|| replay_here(recording, config, compare))
 }
 
 /// [`replay`] on the calling thread.

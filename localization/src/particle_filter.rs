@@ -811,7 +811,13 @@ fn in_parallel(m: usize) -> bool {
 /// `examples/pf_cost.rs -- 5000 pool 10` on the project's 2-core VM: 62 us
 /// per update back to back, 90 us with `GAP_US=20`, 101 us with 50-100 us
 /// gaps; sequential 104 us). The spinners take the other cores for the
-/// duration of `f`. The results do not depend on them (see [`CHUNK`]).
+/// duration of `f`, which only pays while those cores are otherwise idle:
+/// with another build running on the 2-core VM, `cargo bench -p sim --bench
+/// replay` gave `replay_pf_5000` 115-139 ms with them against 71-80 ms
+/// without (a spinner preempted while holding a stolen chunk stalls the
+/// update; yielding to the OS when idle did not reliably help: 78-122 ms),
+/// and 38 ms against 64 ms on the quieter VM. The results do not depend on
+/// them (see [`CHUNK`]).
 ///
 /// This cannot hang. A spinner that runs on `f`'s own thread (which happens
 /// only once `f` has returned and the scope waits for its tasks) returns at

@@ -19,7 +19,8 @@
 //! other threads spin for the replay's duration, stealing the particle filter's chunks as
 //! soon as an update forks them, instead of falling asleep between two updates (about 17
 //! MRL steps apart) and paying a wake-up per parallel pass. They take the other cores for
-//! as long as the replay lasts: with the machine loaded (another build), the rows swing.
+//! as long as the replay lasts, so with the machine loaded (another build) the replay rows
+//! get slower than without the spinners (see `on_awake_pool`'s doc for the figures).
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
 
 mod support;

@@ -12,6 +12,18 @@ use worlds::World;
 /// `record`, as `mrl run` runs them; the wall time from before the recorder starts to after
 /// it finishes (the simulation is built outside the timed part).
 pub fn timed_run(world: &World, toml: &str, dir: &std::path::Path, record: bool) -> Duration {
+    timed_run_split(world, toml, dir, record).1
+}
+
+/// [`timed_run`], with the time the step loop took (the simulation thread's part) beside the
+/// whole: `(loop, whole)`; the rest is the recorder's `finish`.
+#[allow(dead_code)] // not every bench looks at the split
+pub fn timed_run_split(
+    world: &World,
+    toml: &str,
+    dir: &std::path::Path,
+    record: bool,
+) -> (Duration, Duration) {
     let mut sim = Simulation::with_mrl_input_log(world, record).unwrap();
     let steps = (world.settings.duration_s / sim.dt_s()).round() as u64;
     let started = Instant::now();
@@ -36,8 +48,9 @@ pub fn timed_run(world: &World, toml: &str, dir: &std::path::Path, record: bool)
             r.record(&mut sim).unwrap();
         }
     }
+    let looped = started.elapsed();
     if let Some(r) = recorder {
         black_box(r.finish("run finished").unwrap());
     }
-    started.elapsed()
+    (looped, started.elapsed())
 }

@@ -153,6 +153,8 @@ pub struct McapWriter<W: Write + Seek = BufWriter<File>> {
     ch: Channels,
     sequence: BTreeMap<u16, u32>,
     buf: Vec<u8>,
+    /// The reused protobuf message of each record type.
+    scratch: records::Scratch,
     /// The group of each channel id (index), [`ChunkGroup::Views`] when not listed.
     group_of: Vec<ChunkGroup>,
     /// Messages waiting for their group's next chunk.
@@ -228,6 +230,7 @@ impl<W: Write + Seek> McapWriter<W> {
             ch: Channels::default(),
             sequence: BTreeMap::new(),
             buf: Vec::with_capacity(8192),
+            scratch: records::Scratch::default(),
             group_of: Vec::new(),
             pending: Default::default(),
             last_truth: None,
@@ -409,7 +412,7 @@ impl<W: Write + Seek> McapWriter<W> {
     }
 
     fn write_record<T: Record>(&mut self, channel: u16, t_ns: i64, frame: &T) -> Result<(), RecordingError> {
-        frame.encode_into(&mut self.buf);
+        frame.encode_into(&mut self.scratch, &mut self.buf);
         self.write_raw(channel, t_ns)
     }
 

@@ -35,16 +35,30 @@ pub(crate) trait Record: Sized {
     /// Its full name, the channel's schema name (`mrl.MrlStep`).
     const SCHEMA: &'static str;
 
-    /// The frame as a message.
-    fn to_msg(&self) -> Self::Msg;
+    /// Writes the frame into `msg`, every field (so that a message can be reused: its
+    /// vectors keep their allocations from one frame to the next).
+    fn fill(&self, msg: &mut Self::Msg);
+
+    /// This type's message in `scratch`.
+    fn scratch(scratch: &mut Scratch) -> &mut Self::Msg;
+
+    /// The frame as a new message.
+    #[cfg(test)]
+    fn to_msg(&self) -> Self::Msg {
+        let mut msg = Self::Msg::default();
+        self.fill(&mut msg);
+        msg
+    }
 
     /// The message back to a frame; `Err` names the field that does not fit.
     fn from_msg(msg: Self::Msg) -> Result<Self, String>;
 
-    /// Encodes the frame into `buf` (cleared first).
-    fn encode_into(&self, buf: &mut Vec<u8>) {
+    /// Encodes the frame into `buf` (cleared first), through this type's message in
+    /// `scratch`.
+    fn encode_into(&self, scratch: &mut Scratch, buf: &mut Vec<u8>) {
+        let msg = Self::scratch(scratch);
+        self.fill(msg);
         buf.clear();
-        let msg = self.to_msg();
         buf.reserve(msg.encoded_len());
         msg.encode_raw(buf);
     }
@@ -56,19 +70,69 @@ pub(crate) trait Record: Sized {
     }
 }
 
+/// One reusable message per record type: the writer encodes every frame through these, so
+/// that after the first frames encoding allocates nothing.
+#[derive(Debug, Default)]
+pub(crate) struct Scratch {
+    header: proto::RunHeader,
+    truth: proto::Truth,
+    robot_estimate: proto::RobotEstimate,
+    camera_range: proto::CameraRange,
+    step: proto::MrlStep,
+    inputs: proto::MrlInputs,
+    metrics: proto::Metrics,
+    formation: proto::Formation,
+}
+
+fn set(dst: &mut Vec<f64>, src: &[f64]) {
+    dst.clear();
+    dst.extend_from_slice(src);
+}
+
+fn set_str(dst: &mut String, src: &str) {
+    dst.clear();
+    dst.push_str(src);
+}
+
+/// Fills `dst` with one message per element of `src`, reusing the messages already there.
+fn fill_each<T, M: Default>(dst: &mut Vec<M>, src: &[T], mut fill: impl FnMut(&T, &mut M)) {
+    dst.truncate(src.len());
+    dst.resize_with(src.len(), M::default);
+    for (d, s) in dst.iter_mut().zip(src) {
+        fill(s, d);
+    }
+}
+
+/// Sets an optional message field from an optional value, reusing the message.
+fn fill_opt<T, M: Default>(dst: &mut Option<M>, src: Option<&T>, fill: impl FnOnce(&T, &mut M)) {
+    match src {
+        Some(s) => fill(s, dst.get_or_insert_with(M::default)),
+        None => *dst = None,
+    }
+}
+
 fn is_symmetric(m: &Mat3) -> bool {
     m[0][1].to_bits() == m[1][0].to_bits()
         && m[0][2].to_bits() == m[2][0].to_bits()
         && m[1][2].to_bits() == m[2][1].to_bits()
 }
 
-/// A matrix as 6 (upper triangle of a symmetric one) or 9 (row-major) numbers.
-fn mat3(m: &Mat3) -> Vec<f64> {
+/// Sets `dst` to a matrix as 6 (upper triangle of a symmetric one) or 9 (row-major) numbers.
+fn set_mat3(dst: &mut Vec<f64>, m: &Mat3) {
+    dst.clear();
     if is_symmetric(m) {
-        vec![m[0][0], m[0][1], m[0][2], m[1][1], m[1][2], m[2][2]]
+        dst.extend_from_slice(&[m[0][0], m[0][1], m[0][2], m[1][1], m[1][2], m[2][2]]);
     } else {
-        m.iter().flatten().copied().collect()
+        dst.extend(m.iter().flatten());
     }
+}
+
+/// A matrix as 6 or 9 numbers ([`set_mat3`]).
+#[cfg(test)]
+fn mat3(m: &Mat3) -> Vec<f64> {
+    let mut v = Vec::with_capacity(9);
+    set_mat3(&mut v, m);
+    v
 }
 
 fn mat3_from(v: &[f64], field: &str) -> Result<Mat3, String> {
@@ -119,11 +183,9 @@ fn pose2_from(p: &proto::Pose2) -> Pose2 {
     }
 }
 
-fn pose3(p: &Pose3) -> proto::Pose3 {
-    proto::Pose3 {
-        position_m: p.position_m.to_vec(),
-        orientation_xyzw: p.orientation_xyzw.to_vec(),
-    }
+fn fill_pose3(p: &Pose3, m: &mut proto::Pose3) {
+    set(&mut m.position_m, &p.position_m);
+    set(&mut m.orientation_xyzw, &p.orientation_xyzw);
 }
 
 fn pose3_from(p: &proto::Pose3, field: &str) -> Result<Pose3, String> {
@@ -133,13 +195,11 @@ fn pose3_from(p: &proto::Pose3, field: &str) -> Result<Pose3, String> {
     })
 }
 
-fn belief(b: &Belief) -> proto::Belief {
-    proto::Belief {
-        position_m: b.position_m.to_vec(),
-        velocity_mps: b.velocity_mps.to_vec(),
-        position_cov_m2: mat3(&b.position_cov_m2),
-        velocity_cov_m2ps2: mat3(&b.velocity_cov_m2ps2),
-    }
+fn fill_belief(b: &Belief, m: &mut proto::Belief) {
+    set(&mut m.position_m, &b.position_m);
+    set(&mut m.velocity_mps, &b.velocity_mps);
+    set_mat3(&mut m.position_cov_m2, &b.position_cov_m2);
+    set_mat3(&mut m.velocity_cov_m2ps2, &b.velocity_cov_m2ps2);
 }
 
 fn belief_from(b: &proto::Belief, field: &str) -> Result<Belief, String> {
@@ -155,8 +215,12 @@ impl Record for RunHeader {
     type Msg = proto::RunHeader;
     const SCHEMA: &'static str = schema_name::RUN_HEADER;
 
-    fn to_msg(&self) -> proto::RunHeader {
-        proto::RunHeader {
+    fn scratch(scratch: &mut Scratch) -> &mut proto::RunHeader {
+        &mut scratch.header
+    }
+
+    fn fill(&self, msg: &mut proto::RunHeader) {
+        *msg = proto::RunHeader {
             world_name: self.world_name.clone(),
             seed: self.seed,
             robots: self
@@ -191,7 +255,7 @@ impl Record for RunHeader {
             estimators: self.estimators.clone(),
             active_estimator: self.active_estimator.clone(),
             settings_json: self.settings_json.clone(),
-        }
+        };
     }
 
     fn from_msg(m: proto::RunHeader) -> Result<Self, String> {
@@ -236,14 +300,19 @@ impl Record for TruthFrame {
     type Msg = proto::Truth;
     const SCHEMA: &'static str = schema_name::TRUTH;
 
-    fn to_msg(&self) -> proto::Truth {
-        proto::Truth {
-            t_ns: self.t_ns,
-            robots: self.robots.iter().map(pose2).collect(),
-            uav: Some(pose3(&self.uav)),
-            uav_velocity_mps: self.uav_velocity_mps.to_vec(),
-            uav_setpoint_m: self.uav_setpoint_m.map_or_else(Vec::new, |s| s.to_vec()),
-        }
+    fn scratch(scratch: &mut Scratch) -> &mut proto::Truth {
+        &mut scratch.truth
+    }
+
+    fn fill(&self, m: &mut proto::Truth) {
+        m.t_ns = self.t_ns;
+        fill_each(&mut m.robots, &self.robots, |p, d| *d = pose2(p));
+        fill_opt(&mut m.uav, Some(&self.uav), fill_pose3);
+        set(&mut m.uav_velocity_mps, &self.uav_velocity_mps);
+        set(
+            &mut m.uav_setpoint_m,
+            self.uav_setpoint_m.as_ref().map_or(&[], |s| s.as_slice()),
+        );
     }
 
     fn from_msg(m: proto::Truth) -> Result<Self, String> {
@@ -265,13 +334,15 @@ impl Record for RobotEstimateFrame {
     type Msg = proto::RobotEstimate;
     const SCHEMA: &'static str = schema_name::ROBOT_ESTIMATE;
 
-    fn to_msg(&self) -> proto::RobotEstimate {
-        proto::RobotEstimate {
-            t_ns: self.t_ns,
-            robot_id: self.robot_id,
-            pose: Some(pose2(&self.pose)),
-            covariance: mat3(&self.covariance),
-        }
+    fn scratch(scratch: &mut Scratch) -> &mut proto::RobotEstimate {
+        &mut scratch.robot_estimate
+    }
+
+    fn fill(&self, m: &mut proto::RobotEstimate) {
+        m.t_ns = self.t_ns;
+        m.robot_id = self.robot_id;
+        m.pose = Some(pose2(&self.pose));
+        set_mat3(&mut m.covariance, &self.covariance);
     }
 
     fn from_msg(m: proto::RobotEstimate) -> Result<Self, String> {
@@ -288,15 +359,17 @@ impl Record for CameraRangeFrame {
     type Msg = proto::CameraRange;
     const SCHEMA: &'static str = schema_name::CAMERA_RANGE;
 
-    fn to_msg(&self) -> proto::CameraRange {
-        proto::CameraRange {
-            t_ns: self.t_ns,
-            robot_id: self.robot_id,
-            range_m: self.range_m,
-            range_var_m2: self.range_var_m2,
-            station_m: self.station_m.to_vec(),
-            station_cov_m2: mat3(&self.station_cov_m2),
-        }
+    fn scratch(scratch: &mut Scratch) -> &mut proto::CameraRange {
+        &mut scratch.camera_range
+    }
+
+    fn fill(&self, m: &mut proto::CameraRange) {
+        m.t_ns = self.t_ns;
+        m.robot_id = self.robot_id;
+        m.range_m = self.range_m;
+        m.range_var_m2 = self.range_var_m2;
+        set(&mut m.station_m, &self.station_m);
+        set_mat3(&mut m.station_cov_m2, &self.station_cov_m2);
     }
 
     fn from_msg(m: proto::CameraRange) -> Result<Self, String> {
@@ -311,16 +384,14 @@ impl Record for CameraRangeFrame {
     }
 }
 
-fn range_input(r: &RangeInput) -> proto::RangeInput {
-    proto::RangeInput {
-        robot_id: r.robot_id,
-        station_m: r.station_m.to_vec(),
-        station_cov_m2: mat3(&r.station_cov_m2),
-        range_m: r.range_m,
-        range_var_m2: r.range_var_m2,
-        fresh: r.fresh,
-        measured_t_ns: r.measured_t_ns,
-    }
+fn fill_range_input(r: &RangeInput, m: &mut proto::RangeInput) {
+    m.robot_id = r.robot_id;
+    set(&mut m.station_m, &r.station_m);
+    set_mat3(&mut m.station_cov_m2, &r.station_cov_m2);
+    m.range_m = r.range_m;
+    m.range_var_m2 = r.range_var_m2;
+    m.fresh = r.fresh;
+    m.measured_t_ns = r.measured_t_ns;
 }
 
 fn range_input_from(r: &proto::RangeInput) -> Result<RangeInput, String> {
@@ -335,36 +406,34 @@ fn range_input_from(r: &proto::RangeInput) -> Result<RangeInput, String> {
     })
 }
 
-fn estimator_state(e: &EstimatorState) -> proto::EstimatorState {
+fn fill_estimator_state(e: &EstimatorState, m: &mut proto::EstimatorState) {
     use proto::estimator_state::Outcome;
-    proto::EstimatorState {
-        name: e.name.clone(),
-        reset: e.reset.as_ref().map(belief),
-        predicted: e.predicted,
-        measurement: match e.measurement {
-            MeasurementUsed::None => proto::MeasurementUsed::None,
-            MeasurementUsed::Fix => proto::MeasurementUsed::Fix,
-            MeasurementUsed::Ranges => proto::MeasurementUsed::Ranges,
-        } as i32,
-        outcome: match &e.outcome {
-            UpdateOutcome::NotUpdated => None,
-            UpdateOutcome::Accepted(r) => Some(Outcome::Accepted(proto::UpdateReport {
-                nis: r.nis,
-                dof: r.dof,
-                accepted: r.accepted,
-                rejected: r.rejected,
-                ess: r.ess,
-                recovered: r.recovered,
-            })),
-            UpdateOutcome::Gated { nis, threshold } => Some(Outcome::Gated(proto::Gated {
-                nis: *nis,
-                threshold: *threshold,
-            })),
-            UpdateOutcome::Failed { error } => Some(Outcome::Failed(error.clone())),
-        },
-        belief: e.belief.as_ref().map(belief),
-        nees: e.nees,
-    }
+    set_str(&mut m.name, &e.name);
+    fill_opt(&mut m.reset, e.reset.as_ref(), fill_belief);
+    m.predicted = e.predicted;
+    m.measurement = match e.measurement {
+        MeasurementUsed::None => proto::MeasurementUsed::None,
+        MeasurementUsed::Fix => proto::MeasurementUsed::Fix,
+        MeasurementUsed::Ranges => proto::MeasurementUsed::Ranges,
+    } as i32;
+    m.outcome = match &e.outcome {
+        UpdateOutcome::NotUpdated => None,
+        UpdateOutcome::Accepted(r) => Some(Outcome::Accepted(proto::UpdateReport {
+            nis: r.nis,
+            dof: r.dof,
+            accepted: r.accepted,
+            rejected: r.rejected,
+            ess: r.ess,
+            recovered: r.recovered,
+        })),
+        UpdateOutcome::Gated { nis, threshold } => Some(Outcome::Gated(proto::Gated {
+            nis: *nis,
+            threshold: *threshold,
+        })),
+        UpdateOutcome::Failed { error } => Some(Outcome::Failed(error.clone())),
+    };
+    fill_opt(&mut m.belief, e.belief.as_ref(), fill_belief);
+    m.nees = e.nees;
 }
 
 fn estimator_state_from(e: proto::EstimatorState) -> Result<EstimatorState, String> {
@@ -405,30 +474,33 @@ impl Record for MrlStepFrame {
     type Msg = proto::MrlStep;
     const SCHEMA: &'static str = schema_name::MRL_STEP;
 
-    fn to_msg(&self) -> proto::MrlStep {
+    fn scratch(scratch: &mut Scratch) -> &mut proto::MrlStep {
+        &mut scratch.step
+    }
+
+    fn fill(&self, m: &mut proto::MrlStep) {
         let f = &self.fix_failures;
-        proto::MrlStep {
-            t_ns: self.t_ns,
-            step: self.step,
-            dt_s: self.dt_s,
-            u_t_mps: self.u_t_mps.to_vec(),
-            triad: self.triad.map(|t| proto::TriadChoice {
-                robots: t.robots.to_vec(),
-                number: t.number,
-            }),
-            fix: self.fix.map(|x| proto::FixInput {
-                z_m: x.z_m.to_vec(),
-                q_t_m2: mat3(&x.q_t_m2),
-            }),
-            ranges: self.ranges.iter().map(range_input).collect(),
-            fix_failures: (!f.is_zero()).then_some(proto::FixFailureCounts {
-                collinear: f.collinear,
-                no_intersection: f.no_intersection,
-                no_real_height: f.no_real_height,
-                other: f.other,
-            }),
-            estimators: self.estimators.iter().map(estimator_state).collect(),
-        }
+        m.t_ns = self.t_ns;
+        m.step = self.step;
+        m.dt_s = self.dt_s;
+        set(&mut m.u_t_mps, &self.u_t_mps);
+        fill_opt(&mut m.triad, self.triad.as_ref(), |t, d| {
+            d.robots.clear();
+            d.robots.extend_from_slice(&t.robots);
+            d.number = t.number;
+        });
+        fill_opt(&mut m.fix, self.fix.as_ref(), |x, d| {
+            set(&mut d.z_m, &x.z_m);
+            set_mat3(&mut d.q_t_m2, &x.q_t_m2);
+        });
+        fill_each(&mut m.ranges, &self.ranges, fill_range_input);
+        m.fix_failures = (!f.is_zero()).then_some(proto::FixFailureCounts {
+            collinear: f.collinear,
+            no_intersection: f.no_intersection,
+            no_real_height: f.no_real_height,
+            other: f.other,
+        });
+        fill_each(&mut m.estimators, &self.estimators, fill_estimator_state);
     }
 
     fn from_msg(m: proto::MrlStep) -> Result<Self, String> {
@@ -474,41 +546,47 @@ impl Record for MrlInputsFrame {
     type Msg = proto::MrlInputs;
     const SCHEMA: &'static str = schema_name::MRL_INPUTS;
 
-    fn to_msg(&self) -> proto::MrlInputs {
+    fn scratch(scratch: &mut Scratch) -> &mut proto::MrlInputs {
+        &mut scratch.inputs
+    }
+
+    fn fill(&self, m: &mut proto::MrlInputs) {
         use proto::mrl_input::Input;
-        let input = |r: &MrlInputRecord| proto::MrlInput {
-            input: Some(match *r {
-                MrlInputRecord::Pose {
-                    robot_index,
-                    t_ns,
-                    station_m,
-                    station_cov_m2,
-                } => Input::Pose(proto::PoseInput {
-                    robot_index,
-                    t_ns,
-                    station_m: station_m.to_vec(),
-                    station_cov_m2: mat3(&station_cov_m2),
-                }),
-                MrlInputRecord::Range {
+        m.t_ns = self.t_ns;
+        m.step = self.step;
+        set(&mut m.u_t_mps, &self.u_t_mps);
+        fill_each(&mut m.inputs, &self.inputs, |r, d| match *r {
+            MrlInputRecord::Pose {
+                robot_index,
+                t_ns,
+                station_m,
+                station_cov_m2,
+            } => {
+                if !matches!(d.input, Some(Input::Pose(_))) {
+                    d.input = Some(Input::Pose(proto::PoseInput::default()));
+                }
+                if let Some(Input::Pose(p)) = &mut d.input {
+                    p.robot_index = robot_index;
+                    p.t_ns = t_ns;
+                    set(&mut p.station_m, &station_m);
+                    set_mat3(&mut p.station_cov_m2, &station_cov_m2);
+                }
+            }
+            MrlInputRecord::Range {
+                robot_index,
+                t_ns,
+                range_m,
+                sigma_m,
+            } => {
+                d.input = Some(Input::Range(proto::RangeReading {
                     robot_index,
                     t_ns,
                     range_m,
                     sigma_m,
-                } => Input::Range(proto::RangeReading {
-                    robot_index,
-                    t_ns,
-                    range_m,
-                    sigma_m,
-                }),
-            }),
-        };
-        proto::MrlInputs {
-            t_ns: self.t_ns,
-            step: self.step,
-            u_t_mps: self.u_t_mps.to_vec(),
-            inputs: self.inputs.iter().map(input).collect(),
-            beliefs_fnv1a: self.beliefs_fnv1a,
-        }
+                }));
+            }
+        });
+        m.beliefs_fnv1a = self.beliefs_fnv1a;
     }
 
     fn from_msg(m: proto::MrlInputs) -> Result<Self, String> {
@@ -544,34 +622,28 @@ impl Record for MetricsFrame {
     type Msg = proto::Metrics;
     const SCHEMA: &'static str = schema_name::METRICS;
 
-    fn to_msg(&self) -> proto::Metrics {
-        proto::Metrics {
-            t_ns: self.t_ns,
-            step: self.step,
-            estimators: self
-                .estimators
-                .iter()
-                .map(|e| proto::EstimatorMetrics {
-                    name: e.name.clone(),
-                    error_m: e.error_m.to_vec(),
-                    nees: e.nees,
-                    nis: e.nis,
-                })
-                .collect(),
-            robots: self
-                .robots
-                .iter()
-                .map(|r| proto::RobotMetrics {
-                    robot_id: r.robot_id,
-                    error_xy_m: r.error_xy_m.to_vec(),
-                    error_yaw_rad: r.error_yaw_rad,
-                })
-                .collect(),
-            dop: self.dop,
-            sep_m: self.sep_m,
-            solvability: self.solvability,
-            triad_number: self.triad_number,
-        }
+    fn scratch(scratch: &mut Scratch) -> &mut proto::Metrics {
+        &mut scratch.metrics
+    }
+
+    fn fill(&self, m: &mut proto::Metrics) {
+        m.t_ns = self.t_ns;
+        m.step = self.step;
+        fill_each(&mut m.estimators, &self.estimators, |e, d| {
+            set_str(&mut d.name, &e.name);
+            set(&mut d.error_m, &e.error_m);
+            d.nees = e.nees;
+            d.nis = e.nis;
+        });
+        fill_each(&mut m.robots, &self.robots, |r, d| {
+            d.robot_id = r.robot_id;
+            set(&mut d.error_xy_m, &r.error_xy_m);
+            d.error_yaw_rad = r.error_yaw_rad;
+        });
+        m.dop = self.dop;
+        m.sep_m = self.sep_m;
+        m.solvability = self.solvability;
+        m.triad_number = self.triad_number;
     }
 
     fn from_msg(m: proto::Metrics) -> Result<Self, String> {
@@ -607,14 +679,16 @@ impl Record for FormationFrame {
     type Msg = proto::Formation;
     const SCHEMA: &'static str = schema_name::FORMATION;
 
-    fn to_msg(&self) -> proto::Formation {
-        proto::Formation {
-            t_ns: self.t_ns,
-            center_m: self.center_m.to_vec(),
-            heading_rad: self.heading_rad,
-            u_c: self.u_c.to_vec(),
-            solvability: self.solvability,
-        }
+    fn scratch(scratch: &mut Scratch) -> &mut proto::Formation {
+        &mut scratch.formation
+    }
+
+    fn fill(&self, m: &mut proto::Formation) {
+        m.t_ns = self.t_ns;
+        set(&mut m.center_m, &self.center_m);
+        m.heading_rad = self.heading_rad;
+        set(&mut m.u_c, &self.u_c);
+        m.solvability = self.solvability;
     }
 
     fn from_msg(m: proto::Formation) -> Result<Self, String> {
@@ -697,11 +771,119 @@ mod tests {
             belief: None,
             nees: Some(-0.0),
         };
-        let back = estimator_state_from(estimator_state(&state)).unwrap();
+        let mut msg = proto::EstimatorState::default();
+        fill_estimator_state(&state, &mut msg);
+        let back = estimator_state_from(msg).unwrap();
         let UpdateOutcome::Gated { nis, threshold } = back.outcome else {
             panic!("{:?}", back.outcome)
         };
         assert!(nis.is_nan() && threshold == f64::INFINITY);
         assert_eq!(back.nees.map(f64::to_bits), Some((-0.0f64).to_bits()));
+    }
+
+    fn belief(x: f64) -> Belief {
+        Belief {
+            position_m: [x, 2.0, 3.0],
+            velocity_mps: [0.1, 0.2, 0.3],
+            position_cov_m2: [[1.0, 0.1, 0.0], [0.1, 1.0, 0.0], [0.0, 0.0, 2.0]],
+            velocity_cov_m2ps2: [[1.0, 0.0, 0.0], [0.5, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        }
+    }
+
+    fn step(ranges: usize, reset: bool, outcome: UpdateOutcome) -> MrlStepFrame {
+        MrlStepFrame {
+            t_ns: 10,
+            step: 1,
+            dt_s: 0.01,
+            u_t_mps: [0.0, 1.0, 0.0],
+            triad: reset.then_some(TriadChoice {
+                robots: [1, 2, 3],
+                number: 1,
+            }),
+            fix: None,
+            ranges: (0..ranges)
+                .map(|i| RangeInput {
+                    robot_id: i as u32 + 1,
+                    station_m: [i as f64, 0.0, 0.3],
+                    station_cov_m2: [[0.01, 0.0, 0.0], [0.0, 0.01, 0.0], [0.0, 0.0, 0.0]],
+                    range_m: 2.0,
+                    range_var_m2: 0.0025,
+                    fresh: i % 2 == 0,
+                    measured_t_ns: 5,
+                })
+                .collect(),
+            fix_failures: FixFailureCounts {
+                collinear: u32::from(reset),
+                ..Default::default()
+            },
+            estimators: vec![EstimatorState {
+                name: if reset { "ekf".into() } else { "pf".into() },
+                reset: reset.then(|| belief(0.5)),
+                predicted: !reset,
+                measurement: MeasurementUsed::Ranges,
+                outcome,
+                belief: (!reset).then(|| belief(1.5)),
+                nees: reset.then_some(2.0),
+            }],
+        }
+    }
+
+    #[test]
+    fn a_reused_message_encodes_exactly_like_a_fresh_one() {
+        let gated = UpdateOutcome::Gated {
+            nis: 30.0,
+            threshold: 11.3,
+        };
+        let failed = UpdateOutcome::Failed {
+            error: "degenerate".into(),
+        };
+        let frames = [
+            step(3, true, gated.clone()),
+            step(1, false, UpdateOutcome::NotUpdated),
+            step(4, true, failed),
+            step(0, false, gated),
+        ];
+        let mut scratch = Scratch::default();
+        let mut buf = Vec::new();
+        for f in &frames {
+            f.encode_into(&mut scratch, &mut buf);
+            assert_eq!(
+                buf,
+                f.to_msg().encode_to_vec(),
+                "step with {} ranges",
+                f.ranges.len()
+            );
+            assert_eq!(MrlStepFrame::decode(&buf).unwrap(), *f);
+        }
+        let inputs = |poses: bool| MrlInputsFrame {
+            t_ns: 1,
+            step: 2,
+            u_t_mps: [0.0; 3],
+            inputs: (0..3)
+                .map(|i| {
+                    if poses == (i % 2 == 0) {
+                        MrlInputRecord::Pose {
+                            robot_index: i,
+                            t_ns: 3,
+                            station_m: [1.0, 2.0, 0.3],
+                            station_cov_m2: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]],
+                        }
+                    } else {
+                        MrlInputRecord::Range {
+                            robot_index: i,
+                            t_ns: 4,
+                            range_m: 2.0,
+                            sigma_m: 0.05,
+                        }
+                    }
+                })
+                .collect(),
+            beliefs_fnv1a: 7,
+        };
+        for f in [inputs(true), inputs(false), inputs(true)] {
+            f.encode_into(&mut scratch, &mut buf);
+            assert_eq!(buf, f.to_msg().encode_to_vec());
+            assert_eq!(MrlInputsFrame::decode(&buf).unwrap(), f);
+        }
     }
 }

@@ -84,6 +84,19 @@ pub(crate) struct Scratch {
     formation: proto::Formation,
 }
 
+/// The associated items every [`Record`] impl shares: its message type, its schema name (a
+/// [`schema_name`] constant) and its slot in [`Scratch`].
+macro_rules! record_message {
+    ($msg:ty, $schema:ident, $slot:ident) => {
+        type Msg = $msg;
+        const SCHEMA: &'static str = schema_name::$schema;
+
+        fn scratch(scratch: &mut Scratch) -> &mut $msg {
+            &mut scratch.$slot
+        }
+    };
+}
+
 fn set(dst: &mut Vec<f64>, src: &[f64]) {
     dst.clear();
     dst.extend_from_slice(src);
@@ -212,12 +225,7 @@ fn belief_from(b: &proto::Belief, field: &str) -> Result<Belief, String> {
 }
 
 impl Record for RunHeader {
-    type Msg = proto::RunHeader;
-    const SCHEMA: &'static str = schema_name::RUN_HEADER;
-
-    fn scratch(scratch: &mut Scratch) -> &mut proto::RunHeader {
-        &mut scratch.header
-    }
+    record_message!(proto::RunHeader, RUN_HEADER, header);
 
     fn fill(&self, msg: &mut proto::RunHeader) {
         *msg = proto::RunHeader {
@@ -297,12 +305,7 @@ impl Record for RunHeader {
 }
 
 impl Record for TruthFrame {
-    type Msg = proto::Truth;
-    const SCHEMA: &'static str = schema_name::TRUTH;
-
-    fn scratch(scratch: &mut Scratch) -> &mut proto::Truth {
-        &mut scratch.truth
-    }
+    record_message!(proto::Truth, TRUTH, truth);
 
     fn fill(&self, m: &mut proto::Truth) {
         m.t_ns = self.t_ns;
@@ -331,12 +334,7 @@ impl Record for TruthFrame {
 }
 
 impl Record for RobotEstimateFrame {
-    type Msg = proto::RobotEstimate;
-    const SCHEMA: &'static str = schema_name::ROBOT_ESTIMATE;
-
-    fn scratch(scratch: &mut Scratch) -> &mut proto::RobotEstimate {
-        &mut scratch.robot_estimate
-    }
+    record_message!(proto::RobotEstimate, ROBOT_ESTIMATE, robot_estimate);
 
     fn fill(&self, m: &mut proto::RobotEstimate) {
         m.t_ns = self.t_ns;
@@ -356,12 +354,7 @@ impl Record for RobotEstimateFrame {
 }
 
 impl Record for CameraRangeFrame {
-    type Msg = proto::CameraRange;
-    const SCHEMA: &'static str = schema_name::CAMERA_RANGE;
-
-    fn scratch(scratch: &mut Scratch) -> &mut proto::CameraRange {
-        &mut scratch.camera_range
-    }
+    record_message!(proto::CameraRange, CAMERA_RANGE, camera_range);
 
     fn fill(&self, m: &mut proto::CameraRange) {
         m.t_ns = self.t_ns;
@@ -471,12 +464,7 @@ fn estimator_state_from(e: proto::EstimatorState) -> Result<EstimatorState, Stri
 }
 
 impl Record for MrlStepFrame {
-    type Msg = proto::MrlStep;
-    const SCHEMA: &'static str = schema_name::MRL_STEP;
-
-    fn scratch(scratch: &mut Scratch) -> &mut proto::MrlStep {
-        &mut scratch.step
-    }
+    record_message!(proto::MrlStep, MRL_STEP, step);
 
     fn fill(&self, m: &mut proto::MrlStep) {
         let f = &self.fix_failures;
@@ -543,12 +531,7 @@ impl Record for MrlStepFrame {
 }
 
 impl Record for MrlInputsFrame {
-    type Msg = proto::MrlInputs;
-    const SCHEMA: &'static str = schema_name::MRL_INPUTS;
-
-    fn scratch(scratch: &mut Scratch) -> &mut proto::MrlInputs {
-        &mut scratch.inputs
-    }
+    record_message!(proto::MrlInputs, MRL_INPUTS, inputs);
 
     fn fill(&self, m: &mut proto::MrlInputs) {
         use proto::mrl_input::Input;
@@ -619,12 +602,7 @@ impl Record for MrlInputsFrame {
 }
 
 impl Record for MetricsFrame {
-    type Msg = proto::Metrics;
-    const SCHEMA: &'static str = schema_name::METRICS;
-
-    fn scratch(scratch: &mut Scratch) -> &mut proto::Metrics {
-        &mut scratch.metrics
-    }
+    record_message!(proto::Metrics, METRICS, metrics);
 
     fn fill(&self, m: &mut proto::Metrics) {
         m.t_ns = self.t_ns;
@@ -676,12 +654,7 @@ impl Record for MetricsFrame {
 }
 
 impl Record for FormationFrame {
-    type Msg = proto::Formation;
-    const SCHEMA: &'static str = schema_name::FORMATION;
-
-    fn scratch(scratch: &mut Scratch) -> &mut proto::Formation {
-        &mut scratch.formation
-    }
+    record_message!(proto::Formation, FORMATION, formation);
 
     fn fill(&self, m: &mut proto::Formation) {
         m.t_ns = self.t_ns;

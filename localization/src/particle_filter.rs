@@ -3,6 +3,7 @@
 //! resampled and refilled with the optimal covariance `R'_t`.
 
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
 use nalgebra::{Matrix3, Vector3};
 use rand::rngs::Xoshiro256PlusPlus;
@@ -159,8 +160,9 @@ pub struct ParticleFilter {
     chunk_starts: Vec<f64>,
     /// Σw of the current update's weights.
     total_weight: f64,
-    /// Standard normal draws of the refill, three per particle.
-    normals: Vec<f64>,
+    /// Standard normal draws of the refill, three per particle, drawn ahead
+    /// of the update that uses them (see [`RefillNormals`]).
+    normals: RefillNormals,
     /// Per-chunk random seeds and partial sums of an update.
     chunks: Vec<ChunkPartial>,
     /// Accepted ranges of the current update: index and variance.
@@ -203,7 +205,7 @@ impl ParticleFilter {
             scratch: vec![Vector3::zeros(); m],
             weights: vec![0.0; m],
             cumulative: vec![0.0; m],
-            normals: vec![0.0; 3 * m],
+            normals: RefillNormals::new(m),
             chunks: vec![ChunkPartial::default(); m.div_ceil(CHUNK)],
             chunk_starts: vec![0.0; m.div_ceil(CHUNK)],
             total_weight: 0.0,
@@ -215,6 +217,7 @@ impl ParticleFilter {
             velocity_cov: Matrix3::zeros(),
         };
         pf.reset(initial)?;
+        pf.normals.schedule(&mut pf.rng, false);
         Ok(pf)
     }
 
@@ -446,6 +449,12 @@ impl ParticleFilter {
     /// folded into the draw loop (fewer live registers per loop pay more than
     /// the extra passes over L1 cost). Per particle on the quiet VM: normals
     /// 7.0 ns (three ziggurat draws), walk 3.3, draw 2.1, statistics 1.4.
+    /// The normals come from [`RefillNormals`] (drawn ahead on the pool,
+    /// otherwise here): `examples/pf_cost.rs -- 5000 awake 10` with
+    /// `GAP_US=25` (other work between updates, as in `mrl replay`), 57.5-59.7
+    /// us per update before, 52.9-53.2 us with the draws ahead (back to back,
+    /// `GAP_US=0`, there is no idle thread and it changes nothing measurable:
+    /// 58-91 vs 65-67 us on the noisy VM).
     fn resample_into_optimal_proposal(
         &mut self,
         z: &Vector3<f64>,
@@ -455,9 +464,6 @@ impl ParticleFilter {
         let m = self.particles.len();
         let step = self.total_weight / m as f64;
         let u = self.rng.random::<f64>();
-        for c in &mut self.chunks {
-            c.seed = self.rng.random::<u64>();
-        }
         // x' = (I - K') (x + o) + K' z + L' n = A x + c + L' n.
         let a = Matrix3::identity() - k_prime;
         let c = a * self.offset + k_prime * z;
@@ -474,16 +480,16 @@ impl ParticleFilter {
             l[(2, 1)],
             l[(2, 2)],
         );
-        type Work<'a> = (
-            usize,
-            ((&'a mut [Vector3<f64>], &'a mut [f64]), &'a mut ChunkPartial),
-        );
-        let refill = |(chunk_index, ((out, normals), part)): Work<'_>| {
-            let mut rng = Xoshiro256PlusPlus::seed_from_u64(part.seed);
-            // The chunk's standard normals first, in one tight loop.
-            for v in normals.iter_mut() {
-                *v = StandardNormal.sample(&mut rng);
+        let all_normals = &self.normals.chunks;
+        type Work<'a> = (usize, (&'a mut [Vector3<f64>], &'a mut ChunkPartial));
+        let refill = |(chunk_index, (out, part)): Work<'_>| {
+            // The chunk's standard normals, drawn ahead by an idle thread of
+            // the pool, or now, in one tight loop.
+            let mut drawn = lock(&all_normals[chunk_index]);
+            if !drawn.ready {
+                drawn.fill();
             }
+            let normals = &drawn.values;
             let k0 = chunk_index * CHUNK;
             // The first source whose cumulative weight reaches the target;
             // its chunk's start offset.
@@ -544,21 +550,21 @@ impl ParticleFilter {
             part.s1 = Vector3::from(s1);
             part.s2 = Matrix3::new(s2[0], s2[1], s2[2], s2[1], s2[3], s2[4], s2[2], s2[4], s2[5]);
         };
-        if in_parallel(m) {
+        let parallel = in_parallel(m);
+        if parallel {
             self.scratch
                 .par_chunks_mut(CHUNK)
-                .zip(self.normals.par_chunks_mut(3 * CHUNK))
                 .zip(self.chunks.par_iter_mut())
                 .enumerate()
                 .for_each(refill);
         } else {
             self.scratch
                 .chunks_mut(CHUNK)
-                .zip(self.normals.chunks_mut(3 * CHUNK))
                 .zip(self.chunks.iter_mut())
                 .enumerate()
                 .for_each(refill);
         }
+        self.normals.schedule(&mut self.rng, parallel);
         std::mem::swap(&mut self.particles, &mut self.scratch);
         self.offset = Vector3::zeros();
         let (s1, s2) = self
@@ -848,6 +854,100 @@ pub fn on_awake_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
     })
 }
 
+/// The standard normals of the next optimal-proposal refill, three per
+/// particle, chunk by chunk ([`CHUNK`]), each chunk drawn from its own seed.
+///
+/// The seeds are taken from the filter's stream as soon as a refill has used
+/// the previous draws (and at construction), so the next update's normals
+/// are known before its fix arrives. On rayon's pool (when the update's
+/// passes run in parallel, as in `mrl replay`) a background task then draws
+/// them on a thread that would otherwise idle until the next update (about
+/// 17 MRL steps later); the refill draws any chunk the task has not reached
+/// (or waits for the one it is drawing). The normals are about half of the
+/// refill's work (7.0 of 13.8 ns per particle, see
+/// `resample_into_optimal_proposal`). Who draws a chunk changes nothing: its
+/// values depend on its seed alone, so the filter's results are the same
+/// with or without the task, on any number of threads.
+#[derive(Debug)]
+struct RefillNormals {
+    chunks: Arc<[Mutex<NormalChunk>]>,
+}
+
+/// One chunk of [`RefillNormals`].
+#[derive(Debug, Clone)]
+struct NormalChunk {
+    seed: u64,
+    /// Whether `values` hold the draws of `seed`.
+    ready: bool,
+    values: Vec<f64>,
+}
+
+impl NormalChunk {
+    /// Draws the chunk's standard normals from its seed.
+    fn fill(&mut self) {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(self.seed);
+        for v in &mut self.values {
+            *v = StandardNormal.sample(&mut rng);
+        }
+        self.ready = true;
+    }
+}
+
+impl RefillNormals {
+    /// Room for the normals of `m` particles, not yet seeded.
+    fn new(m: usize) -> Self {
+        let chunks = (0..m.div_ceil(CHUNK))
+            .map(|c| {
+                Mutex::new(NormalChunk {
+                    seed: 0,
+                    ready: false,
+                    values: vec![0.0; 3 * CHUNK.min(m - c * CHUNK)],
+                })
+            })
+            .collect();
+        Self { chunks }
+    }
+
+    /// Seeds every chunk for the next refill from `rng`, in chunk order; with
+    /// `ahead`, hands their drawing to a task on rayon's pool.
+    fn schedule(&self, rng: &mut Xoshiro256PlusPlus, ahead: bool) {
+        for chunk in self.chunks.iter() {
+            let mut chunk = lock(chunk);
+            chunk.seed = rng.random::<u64>();
+            chunk.ready = false;
+        }
+        if ahead {
+            let chunks = Arc::clone(&self.chunks);
+            rayon::spawn(move || {
+                for chunk in chunks.iter() {
+                    // A chunk the refill holds is its own to draw.
+                    if let Ok(mut chunk) = chunk.try_lock()
+                        && !chunk.ready
+                    {
+                        chunk.fill();
+                    }
+                }
+            });
+        }
+    }
+}
+
+impl Clone for RefillNormals {
+    /// A copy of its own: a clone of the filter must not share (and reseed)
+    /// the original's draws.
+    fn clone(&self) -> Self {
+        Self {
+            chunks: self.chunks.iter().map(|c| Mutex::new(lock(c).clone())).collect(),
+        }
+    }
+}
+
+/// Locks `m`; a panic while it was held leaves at worst a chunk not `ready`
+/// (redrawn when used), so a poisoned lock is taken as it is.
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
 /// Sets its flag when dropped (on return and on a panic alike).
 struct SetOnDrop<'a>(&'a AtomicBool);
 
@@ -857,10 +957,9 @@ impl Drop for SetOnDrop<'_> {
     }
 }
 
-/// One chunk's share of an update: its random seed and partial sums.
+/// One chunk's share of an update: its partial sums.
 #[derive(Debug, Clone, Copy, Default)]
 struct ChunkPartial {
-    seed: u64,
     /// Σw and Σw² of the chunk's weights.
     sum: f64,
     sum_sq: f64,
@@ -1096,6 +1195,42 @@ mod tests {
                 assert_eq!(one, other, "{m} particles, {threads} threads, awake {awake}");
             }
         }
+    }
+
+    #[test]
+    fn a_clone_draws_its_own_refill_normals() {
+        // On a pool of two threads the refill normals are drawn ahead by a task: a clone
+        // that takes its stream elsewhere (a range update draws from it, and the next
+        // refill's seeds follow) must not reseed or use the original's draws.
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        pool.install(|| {
+            let config = ParticleFilterConfig {
+                particles: 3 * CHUNK,
+                ..Default::default()
+            };
+            let q = Matrix3::identity() * 0.01;
+            let z = Vector3::new(0.01, -0.02, 1.5);
+            let mut original = ParticleFilter::new(config, &start(), 5).unwrap();
+            let mut reference = original.clone();
+            let mut other = original.clone();
+            let ranges = [RangeMeasurement {
+                station: Vector3::new(0.5, 0.0, 0.0),
+                station_cov: Matrix3::zeros(),
+                range_m: (z - Vector3::new(0.5, 0.0, 0.0)).norm(),
+                range_var_m2: 1e-4,
+            }];
+            for _ in 0..5 {
+                for pf in [&mut original, &mut other, &mut reference] {
+                    pf.predict(&Vector3::new(0.1, 0.0, 0.0), 0.01).unwrap();
+                }
+                other.update_ranges(&ranges).unwrap();
+                other.update_fix(&z, &q).unwrap();
+                original.update_fix(&z, &q).unwrap();
+                reference.update_fix(&z, &q).unwrap();
+            }
+            assert_eq!(original.estimate(), reference.estimate());
+            assert_ne!(original.estimate(), other.estimate());
+        });
     }
 
     #[test]

@@ -27,6 +27,27 @@ pub const LOST_AFTER_S: f64 = 2.0;
 /// least this.
 pub const SOLVABLE_THRESHOLD: f64 = 0.97;
 
+/// One step's solvability check ([`RunMetrics::observe_step_deferred`]): the chosen
+/// triad's stations and covariances as the step's ranges carried them, the largest of
+/// their range sigmas, and the true receiver position.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolvabilityCheck {
+    stations: [Vector3<f64>; 3],
+    station_covs: [Matrix3<f64>; 3],
+    sigma_m: f64,
+    receiver: Vector3<f64>,
+}
+
+impl SolvabilityCheck {
+    /// Whether the `exact` solvability (Ch. 7) is at least `threshold` (a triad the
+    /// method rejects is not solvable).
+    pub fn is_solvable(&self, threshold: f64) -> bool {
+        TriadUncertainty::new(self.stations, self.station_covs, self.sigma_m)
+            .and_then(|t| solvability_exact(&t, &self.receiver))
+            .is_ok_and(|s| s >= threshold)
+    }
+}
+
 /// Thresholds and the process model of the bound.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MetricsConfig {
@@ -398,6 +419,22 @@ impl RunMetrics {
     /// range sigmas (a step without a triad counts as not solvable); a triad
     /// switch when the triad's number changes.
     pub fn observe_step(&mut self, out: &MrlStepOutput, truth: &Vector3<f64>) {
+        if let Some(check) = self.observe_step_deferred(out, truth) {
+            let solvable = check.is_solvable(self.config.solvable_threshold);
+            self.count_solvable(u64::from(solvable));
+        }
+    }
+
+    /// [`RunMetrics::observe_step`] without its solvability check, which it returns
+    /// instead (`None`: the step has no usable triad, not solvable): the caller
+    /// evaluates it where it likes (another thread: it is the dearest part of a step)
+    /// and adds the solvable ones with [`RunMetrics::count_solvable`]. A count, so the
+    /// order does not matter.
+    pub fn observe_step_deferred(
+        &mut self,
+        out: &MrlStepOutput,
+        truth: &Vector3<f64>,
+    ) -> Option<SolvabilityCheck> {
         self.steps += 1;
         for e in &out.estimators {
             let (stats, counts) = self.estimators.entry(e.kind).or_insert_with(|| {
@@ -434,19 +471,16 @@ impl RunMetrics {
             self.crlb.record();
         }
 
+        let mut check = None;
         if let Some(triad) = &out.triad {
             let ranges = triad.robots.map(|id| out.range_of(id));
             if let [Some(a), Some(b), Some(c)] = ranges {
-                let sigma = a.sigma_m.max(b.sigma_m).max(c.sigma_m);
-                let sm = TriadUncertainty::new(
-                    [a.station, b.station, c.station],
-                    [a.station_cov, b.station_cov, c.station_cov],
-                    sigma,
-                )
-                .and_then(|t| solvability_exact(&t, truth));
-                if sm.is_ok_and(|s| s >= self.config.solvable_threshold) {
-                    self.solvable_steps += 1;
-                }
+                check = Some(SolvabilityCheck {
+                    stations: [a.station, b.station, c.station],
+                    station_covs: [a.station_cov, b.station_cov, c.station_cov],
+                    sigma_m: a.sigma_m.max(b.sigma_m).max(c.sigma_m),
+                    receiver: *truth,
+                });
             }
             if self.triads.last().is_none_or(|last| last.number != triad.number) {
                 self.triads.push(TriadSwitch {
@@ -458,6 +492,17 @@ impl RunMetrics {
         }
         self.fixes += u64::from(out.fix.is_some());
         self.fix_failures.merge(&out.fix_failures);
+        check
+    }
+
+    /// Adds `n` steps whose [`SolvabilityCheck`] held.
+    pub fn count_solvable(&mut self, n: u64) {
+        self.solvable_steps += n;
+    }
+
+    /// The solvable-step threshold of the checks.
+    pub fn solvable_threshold(&self) -> f64 {
+        self.config.solvable_threshold
     }
 
     /// One sample of robot `robot_id`'s (1-based) pose error, m (e.g. the

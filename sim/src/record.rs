@@ -56,7 +56,9 @@ use serde::{Deserialize, Serialize};
 use worlds::World;
 
 use crate::Simulation;
-use crate::metrics::{LOST_AFTER_S, MetricsConfig, RunInfo, RunMetrics, Summary, TRACKED_THRESHOLD_M};
+use crate::metrics::{
+    LOST_AFTER_S, MetricsConfig, RunInfo, RunMetrics, SolvabilityCheck, Summary, TRACKED_THRESHOLD_M,
+};
 use crate::mrl::{
     EstimatorKind, EstimatorOutput, FixFailures, FixOutput, MrlConfig, MrlInput, MrlStepOutput, RangeUsed,
     TriadSource, UpdateOutcome,
@@ -1767,6 +1769,21 @@ impl<'a> RecordedMetrics<'a> {
         out: &MrlStepOutput,
         inputs: Option<&MrlInputsFrame>,
     ) -> Result<(), RecordingError> {
+        if let Some(check) = self.observe_deferred(out, inputs)? {
+            let solvable = check.is_solvable(self.metrics.solvable_threshold());
+            self.metrics.count_solvable(u64::from(solvable));
+        }
+        Ok(())
+    }
+
+    /// [`RecordedMetrics::observe`] with the step's solvability check returned instead of
+    /// evaluated ([`RunMetrics::observe_step_deferred`]); add the solvable ones with
+    /// [`RecordedMetrics::count_solvable`].
+    pub fn observe_deferred(
+        &mut self,
+        out: &MrlStepOutput,
+        inputs: Option<&MrlInputsFrame>,
+    ) -> Result<Option<SolvabilityCheck>, RecordingError> {
         let t = out.t_ns;
         while self.truth.get(self.next_truth).is_some_and(|f| f.t_ns < t) {
             self.next_truth += 1;
@@ -1794,7 +1811,7 @@ impl<'a> RecordedMetrics<'a> {
             }
         }
         let uav = na_vec3(&truth.uav.position_m);
-        self.metrics.observe_step(out, &uav);
+        let check = self.metrics.observe_step_deferred(out, &uav);
         if let Some(sp) = &truth.uav_setpoint_m {
             self.metrics.observe_uav_path_error((uav - na_vec3(sp)).norm());
         }
@@ -1804,7 +1821,17 @@ impl<'a> RecordedMetrics<'a> {
                 self.metrics.observe_robot_pose_error(*id as usize, error);
             }
         }
-        Ok(())
+        Ok(check)
+    }
+
+    /// Adds `n` steps whose solvability check held.
+    pub fn count_solvable(&mut self, n: u64) {
+        self.metrics.count_solvable(n);
+    }
+
+    /// The solvable-step threshold of the checks.
+    pub fn solvable_threshold(&self) -> f64 {
+        self.metrics.solvable_threshold()
     }
 
     /// The accumulated metrics.

@@ -8,6 +8,7 @@
 //! settings would have given on the same measurements.
 
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use localization::particle_filter::on_awake_pool;
@@ -15,7 +16,7 @@ use recordings::{McapReader, Recording, Records};
 
 use super::{CliError, bad_input, failed};
 use crate::SimError;
-use crate::metrics::{MetricsConfig, RunInfo};
+use crate::metrics::{MetricsConfig, RunInfo, SolvabilityCheck};
 use crate::mrl::{EstimatorKind, MrlConfig, MrlNode};
 use crate::record::{RecordedMetrics, RunSettings, beliefs_fnv1a, node_input, recorded_end_s};
 use crate::rng::{ids, stream_seed};
@@ -231,14 +232,58 @@ pub fn replay<'a>(
     on_awake_pool(|| replay_here(recording, config, compare))
 }
 
-/// [`replay`] on the calling thread.
+/// Steps whose solvability checks one task of [`replay_here`] evaluates.
+const SOLVABILITY_BATCH: usize = 16;
+
+/// [`replay`] on the calling thread. The steps' solvability checks (the `exact` method at
+/// the truth, the dearest part of the metrics) go in batches of [`SOLVABILITY_BATCH`] to
+/// tasks on rayon's pool, which the pool's idle threads run between two particle filter
+/// updates; the solvable steps are a count, so the result does not depend on who
+/// evaluates which batch when.
 fn replay_here<'a>(
     recording: &'a Recording,
     config: &MrlConfig,
     compare: bool,
 ) -> Result<Replayed<'a>, ReplayError> {
-    let mut node = MrlNode::new(config.clone()).map_err(ReplayError::Config)?;
     let mut metrics = RecordedMetrics::new(recording, MetricsConfig::for_node(config));
+    let threshold = metrics.solvable_threshold();
+    let solvable = AtomicU64::new(0);
+    let count = |checks: &[SolvabilityCheck]| {
+        let n = checks.iter().filter(|c| c.is_solvable(threshold)).count();
+        solvable.fetch_add(n as u64, Ordering::Relaxed);
+    };
+    let replayed = rayon::scope(|s| {
+        let mut checks = Vec::with_capacity(SOLVABILITY_BATCH);
+        let replayed = replay_steps(recording, config, compare, &mut metrics, |check| {
+            checks.push(check);
+            if checks.len() == SOLVABILITY_BATCH {
+                let batch = std::mem::replace(&mut checks, Vec::with_capacity(SOLVABILITY_BATCH));
+                s.spawn(move |_| count(&batch));
+            }
+        });
+        count(&checks);
+        replayed
+    })?;
+    metrics.count_solvable(solvable.into_inner());
+    let (differing, first_difference_ns) = replayed;
+    Ok(Replayed {
+        metrics,
+        differing,
+        first_difference_ns,
+    })
+}
+
+/// The replay's step loop: every recorded step through a new node and into `metrics`,
+/// each step's solvability check handed to `check`; the differing steps and the first
+/// one's time (with `compare`).
+fn replay_steps(
+    recording: &Recording,
+    config: &MrlConfig,
+    compare: bool,
+    metrics: &mut RecordedMetrics<'_>,
+    mut check: impl FnMut(SolvabilityCheck),
+) -> Result<(usize, Option<i64>), ReplayError> {
+    let mut node = MrlNode::new(config.clone()).map_err(ReplayError::Config)?;
     let mut differing = 0usize;
     let mut first_difference_ns: Option<i64> = None;
     for frame in &recording.mrl_inputs {
@@ -256,13 +301,14 @@ fn replay_here<'a>(
             differing += 1;
             first_difference_ns.get_or_insert(frame.t_ns);
         }
-        metrics.observe(out, Some(frame)).map_err(ReplayError::Metrics)?;
+        if let Some(c) = metrics
+            .observe_deferred(out, Some(frame))
+            .map_err(ReplayError::Metrics)?
+        {
+            check(c);
+        }
     }
-    Ok(Replayed {
-        metrics,
-        differing,
-        first_difference_ns,
-    })
+    Ok((differing, first_difference_ns))
 }
 
 /// The recorded run's wall time from the `summary.json` that `mrl run` writes beside its MCAP,

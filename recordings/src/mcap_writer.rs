@@ -63,15 +63,19 @@ pub struct McapConfig {
 
 impl Default for McapConfig {
     /// 10 Hz views, 25 Hz true transforms, a point cloud of every 10th scan (1 Hz at 10 Hz
-    /// scans), zstd level 1, 1 MiB chunks (small enough that a reader decodes a group's
-    /// chunks in parallel: rt_circle's 70 s give 8.9 MB in 12 replay-group chunks).
+    /// scans), zstd level 1, 256 KiB chunks: small enough that a reader decodes a group's
+    /// chunks in parallel (rt_circle's 70 s: 4.1 MB of replay group in 14 chunks) and that
+    /// `finish` has little left to compress. Against 1 MiB on rt_circle
+    /// (`examples/recording_overhead.rs`, three interleaved rounds of 10 pairs): finishing the
+    /// files 13-30 ms instead of 19-47 ms (medians about 21 against 30), `mrl replay`'s read
+    /// 20-22 ms instead of 24-25 ms, the file 7.51 MB instead of 7.47 MB.
     fn default() -> Self {
         Self {
             scene_rate_hz: 10.0,
             tf_rate_hz: 25.0,
             point_cloud_every: 10,
             compression_level: 1,
-            chunk_size_bytes: 1024 * 1024,
+            chunk_size_bytes: 256 * 1024,
         }
     }
 }

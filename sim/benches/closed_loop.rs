@@ -24,6 +24,10 @@
 
 mod support;
 
+/// As `mrl` runs.
+#[global_allocator]
+static GLOBAL: sim::Allocator = sim::ALLOCATOR;
+
 use std::hint::black_box;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};

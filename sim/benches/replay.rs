@@ -25,6 +25,10 @@
 
 mod support;
 
+/// As `mrl` runs.
+#[global_allocator]
+static GLOBAL: sim::Allocator = sim::ALLOCATOR;
+
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
 use std::time::Duration;

@@ -14,6 +14,10 @@ use std::path::PathBuf;
 
 use worlds::World;
 
+/// As `mrl` runs.
+#[global_allocator]
+static GLOBAL: sim::Allocator = sim::ALLOCATOR;
+
 fn main() {
     let pairs: usize = std::env::args()
         .nth(1)

@@ -6,6 +6,9 @@
 use clap::Parser;
 use sim::cli::{Cli, CliError};
 
+#[global_allocator]
+static GLOBAL: sim::Allocator = sim::ALLOCATOR;
+
 fn main() {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,

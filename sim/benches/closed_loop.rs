@@ -20,6 +20,11 @@
 //! bare (as `mrl run --no-mcap --no-rrd`) and once recorded to MCAP and `.rrd` files as `mrl run`
 //! does (`sim::record::RunRecorder`: start, `record` after every step, `finish`, whose writer
 //! thread runs on the second core); the recording's cost is the ratio of the two minus one.
+//! The two rows run minutes apart, and this VM's speed drifts by 20-30 % within minutes, so
+//! `recording_cost/rt_circle` measures the cost itself from interleaved pairs: each iteration
+//! runs the world bare and recorded back to back (the order alternating) and counts the
+//! recorded run's extra wall time; a pair whose recorded run came out faster counts 0, so the
+//! row errs high. Divide it by the bare row for the ratio.
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
 
 mod support;
@@ -151,6 +156,27 @@ fn recording(c: &mut Criterion) {
             })
         });
     }
+    g.finish();
+    let mut g = c.benchmark_group("recording_cost");
+    g.sample_size(10);
+    let mut pairs = 0u64;
+    g.bench_function("rt_circle", |b| {
+        b.iter_custom(|iters| {
+            (0..iters)
+                .map(|_| {
+                    pairs += 1;
+                    let run = |record| support::timed_run(&world, &toml, &dir, record);
+                    let (bare, recorded) = if pairs.is_multiple_of(2) {
+                        (run(false), run(true))
+                    } else {
+                        let recorded = run(true);
+                        (run(false), recorded)
+                    };
+                    recorded.saturating_sub(bare)
+                })
+                .sum()
+        })
+    });
     g.finish();
     std::fs::remove_dir_all(&dir).ok();
 }

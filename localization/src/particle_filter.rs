@@ -163,7 +163,7 @@ pub struct ParticleFilter {
     /// Standard normal draws of the refill, three per particle, drawn ahead
     /// of the update that uses them (see [`RefillNormals`]).
     normals: RefillNormals,
-    /// Per-chunk random seeds and partial sums of an update.
+    /// Per-chunk partial sums of an update (the seeds are in `normals`).
     chunks: Vec<ChunkPartial>,
     /// Accepted ranges of the current update: index and variance.
     accepted_ranges: Vec<(usize, f64)>,

@@ -597,8 +597,11 @@ impl FrameSink for Tee {
         self.queue_rerun(|| RerunItem::Event(e.clone()))
     }
     /// Finishes both writers (the Rerun one even if the MCAP one fails); the first error.
+    /// Closes the Rerun writer's queue first, so that its thread finishes the `.rrd` while
+    /// this one finishes the MCAP, then waits for it.
     fn finish(&mut self) -> Result<(), RecordingError> {
         let sent = self.send_rerun();
+        self.rerun_tx = None;
         let mcap = match self.mcap() {
             Some(m) => m.finish(),
             None => Ok(()),

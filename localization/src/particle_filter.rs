@@ -317,9 +317,14 @@ impl ParticleFilter {
                 }
                 *c = quad;
             }
+            // The weights, element by element (vectorised), then their
+            // running sum.
+            for c in cum.iter_mut() {
+                *c = weight_of_quad(*c);
+            }
             let (mut sum, mut sum_sq) = (0.0, 0.0);
             for c in cum.iter_mut() {
-                let w = (-0.5 * *c).exp();
+                let w = *c;
                 sum += w;
                 sum_sq += w * w;
                 *c = sum;
@@ -999,6 +1004,61 @@ fn first_reaching(m: usize, target: f64, cum: impl Fn(usize) -> f64) -> usize {
     lo.min(m - 1)
 }
 
+/// The particle weight `exp(-quad / 2)` of a quadratic form `quad >= 0`
+/// (Alg. 4 step 7), in straight-line code that the compiler vectorises (the
+/// library `exp` is a call per particle). Measured with
+/// `examples/pf_cost.rs -- 5000 20` (min per update, three interleaved
+/// rounds): 96.9-100.0 us against 99.8-101.2 us with `f64::exp`; a
+/// single-precision version was no faster (94.7-96.8 us) and, its argument
+/// rounded to `f32`, 4e-6 off.
+///
+/// `exp(x) = 2^k e^r` with `k` the integer nearest `x / ln 2` (by the
+/// `1.5 * 2^52` rounding trick), `r = x - k ln 2` in two parts (fdlibm's
+/// Cody-Waite constants) and `e^r`, `|r| <= ln 2 / 2`, by its Taylor
+/// polynomial to degree 12 (remainder below 1.6e-16 relative): within 1e-15
+/// of `f64::exp` (the test below). Mul and add only, no fused multiply-add,
+/// so the value is the same on every x86-64 and with any vector width.
+/// `quad` beyond 1400 (`x < -700`) gives `exp(-700)` ≈ 1e-304 instead of
+/// smaller: such a particle is never drawn (its share of `Σw` is below 1e-285
+/// whenever the update resamples, see [`ParticleFilter::weigh_fix`]) and its
+/// square still underflows to 0 in `Σw²`. A NaN `quad` gives NaN.
+#[inline(always)]
+fn weight_of_quad(quad: f64) -> f64 {
+    const LOG2_E: f64 = std::f64::consts::LOG2_E;
+    const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+    const ROUND: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52
+    /// `1/j!` for `j` = 11 down to 0 (Horner's order after `1/12!`).
+    const INV_FACTORIALS: [f64; 12] = [
+        1.0 / 39_916_800.0,
+        1.0 / 3_628_800.0,
+        1.0 / 362_880.0,
+        1.0 / 40_320.0,
+        1.0 / 5_040.0,
+        1.0 / 720.0,
+        1.0 / 120.0,
+        1.0 / 24.0,
+        1.0 / 6.0,
+        1.0 / 2.0,
+        1.0,
+        1.0,
+    ];
+    let x = -0.5 * quad;
+    // Not `f64::max`, which would turn a NaN into -700.
+    let x = if x < -700.0 { -700.0 } else { x };
+    let t = x * LOG2_E + ROUND;
+    let k = t - ROUND;
+    let r = (x - k * LN2_HI) - k * LN2_LO;
+    let mut p = 1.0 / 479_001_600.0; // 1/12!
+    for c in INV_FACTORIALS {
+        p = p * r + c;
+    }
+    // `t`'s low mantissa bits hold `k` (two's complement, |k| <= 1010).
+    let k_bits = t.to_bits().wrapping_sub(ROUND.to_bits());
+    let scale = f64::from_bits(k_bits.wrapping_add(1023).wrapping_shl(52));
+    p * scale
+}
+
 /// Three independent standard normal draws.
 fn standard_normal3(rng: &mut Xoshiro256PlusPlus) -> Vector3<f64> {
     Vector3::new(
@@ -1032,6 +1092,21 @@ mod tests {
             position_cov: Matrix3::identity() * 0.01,
             velocity_cov: Matrix3::identity() * 0.0025,
         }
+    }
+
+    #[test]
+    fn weight_of_quad_matches_exp_within_1e_15() {
+        assert_eq!(weight_of_quad(0.0), 1.0);
+        assert!(weight_of_quad(f64::NAN).is_nan());
+        let floor = weight_of_quad(f64::INFINITY);
+        assert!(((floor - (-700.0f64).exp()) / floor).abs() < 1e-15);
+        let mut worst = 0.0f64;
+        for i in 0..200_000 {
+            let quad = i as f64 * 0.007; // 0 to 1400
+            let (got, want) = (weight_of_quad(quad), (-0.5 * quad).exp());
+            worst = worst.max(((got - want) / want).abs());
+        }
+        assert!(worst < 1e-15, "largest relative error {worst:e}");
     }
 
     #[test]

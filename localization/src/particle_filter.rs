@@ -1025,8 +1025,8 @@ fn first_reaching(m: usize, target: f64, cum: impl Fn(usize) -> f64) -> usize {
 #[inline(always)]
 fn weight_of_quad(quad: f64) -> f64 {
     const LOG2_E: f64 = std::f64::consts::LOG2_E;
-    const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;
-    const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+    const LN2_HI: f64 = 0.693_147_180_369_123_8; // 0x1.62e42feep-1: 32 bits, so k * LN2_HI is exact
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
     const ROUND: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52
     /// `1/j!` for `j` = 11 down to 0 (Horner's order after `1/12!`).
     const INV_FACTORIALS: [f64; 12] = [

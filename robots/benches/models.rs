@@ -44,6 +44,7 @@ fn quadrotor_step(c: &mut Criterion) {
         center: [0.0, 0.0, 1.5],
         radius_m: 1.0,
         speed_mps: 0.5,
+        accel_mps2: None,
         start_angle_rad: 0.0,
         clockwise: false,
         laps: None,

@@ -35,6 +35,10 @@ pub enum PathSpec {
         direction: Option<[f64; 3]>,
         /// Speed along the line [m/s].
         speed_mps: f64,
+        /// Acceleration limit [m/s^2]: the speed ramps up from 0 to `speed_mps` at this rate
+        /// (and, on a path that ends, down to 0 at its end) instead of jumping; absent: it jumps.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        accel_mps2: Option<f64>,
         /// Time the motion starts \[s\].
         #[serde(default)]
         start_time_s: f64,
@@ -53,6 +57,10 @@ pub enum PathSpec {
         radius_m: f64,
         /// Speed along the circle [m/s].
         speed_mps: f64,
+        /// Acceleration limit [m/s^2]: the speed ramps up from 0 to `speed_mps` at this rate
+        /// (and, on a path that ends, down to 0 at its end) instead of jumping; absent: it jumps.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        accel_mps2: Option<f64>,
         /// Polar angle of the first point about the centre \[rad\].
         #[serde(default)]
         start_angle_rad: f64,
@@ -85,6 +93,10 @@ pub enum PathSpec {
         lanes: u32,
         /// Speed along the sweep [m/s].
         speed_mps: f64,
+        /// Acceleration limit [m/s^2]: the speed ramps up from 0 to `speed_mps` at this rate
+        /// (and, on a path that ends, down to 0 at its end) instead of jumping; absent: it jumps.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        accel_mps2: Option<f64>,
         /// Time the motion starts \[s\].
         #[serde(default)]
         start_time_s: f64,
@@ -101,6 +113,10 @@ pub enum PathSpec {
         points: Vec<[f64; 3]>,
         /// Speed along the segments [m/s].
         speed_mps: f64,
+        /// Acceleration limit [m/s^2]: the speed ramps up from 0 to `speed_mps` at this rate
+        /// (and, on a path that ends, down to 0 at its end) instead of jumping; absent: it jumps.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        accel_mps2: Option<f64>,
         /// Close the polyline and loop forever.
         #[serde(default)]
         repeat: bool,
@@ -142,8 +158,35 @@ struct Timing {
     start_time_s: f64,
     heading_rad: f64,
     yaw_rate_rad_s: f64,
-    /// Motion time after the start, `None` = forever.
+    /// Motion time after the start at constant speed, `None` = forever.
     motion_s: Option<f64>,
+    /// Speed along the path and the acceleration limit of its ramps (`None`: none).
+    speed_mps: f64,
+    accel_mps2: Option<f64>,
+}
+
+impl Timing {
+    /// Time the speed takes to ramp from 0 to full at the acceleration limit (0 without).
+    fn ramp_s(&self) -> f64 {
+        self.accel_mps2.map_or(0.0, |a| self.speed_mps / a)
+    }
+
+    /// With an acceleration limit, the constant-speed path's time `tau` at time `t` after the
+    /// start and its first two derivatives: the speed ramps linearly from 0 to full over
+    /// `ramp_s` (`tau = t^2 / (2 ramp_s)`), holds, and on a path that ends ramps down to 0
+    /// over the last `ramp_s`, so the path takes `ramp_s` longer. `None` without a limit.
+    fn warp(&self, t: f64) -> Option<(f64, f64, f64)> {
+        self.accel_mps2?;
+        let ramp = self.ramp_s();
+        Some(match self.motion_s {
+            _ if t < ramp => (t * t / (2.0 * ramp), t / ramp, 1.0 / ramp),
+            Some(m) if t > m => {
+                let left = (m + ramp - t).max(0.0);
+                (m - left * left / (2.0 * ramp), left / ramp, -1.0 / ramp)
+            }
+            _ => (t - 0.5 * ramp, 1.0, 0.0),
+        })
+    }
 }
 
 /// Position, velocity and acceleration at time `t` after the start.
@@ -293,14 +336,31 @@ impl PathSpec {
             ));
         }
         finite("heading_rad", t.heading_rad)?;
-        finite("yaw_rate_rad_s", t.yaw_rate_rad_s)
+        finite("yaw_rate_rad_s", t.yaw_rate_rad_s)?;
+        if let Some(a) = t.accel_mps2 {
+            positive("accel_mps2", a)?;
+            let ramp_s = t.ramp_s();
+            if let Some(m) = t.motion_s
+                && m < ramp_s
+            {
+                return Err(RobotsError::invalid(
+                    "accel_mps2",
+                    format!(
+                        "{a} m/s^2 is too low for this path to reach its speed and stop again: it \
+                         needs at least {:.3} m/s^2 (speed^2 / length)",
+                        t.speed_mps / m
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// Time at which the path is complete \[s\] (start time plus motion time), `None` for paths that
     /// run forever (unbounded line, circle without `laps`, repeating waypoints). A hold is complete at 0.
     pub fn duration_s(&self) -> Option<f64> {
         let t = self.timing();
-        t.motion_s.map(|m| t.start_time_s + m)
+        t.motion_s.map(|m| t.start_time_s + m + t.ramp_s())
     }
 
     /// Time the motion starts \[s\] (0 for a hold).
@@ -319,10 +379,16 @@ impl PathSpec {
         let t_rel = t_s - timing.start_time_s;
         let (t_motion, moving) = match timing.motion_s {
             _ if t_rel < 0.0 => (0.0, false),
-            Some(m) if t_rel > m => (m, false),
+            Some(m) if t_rel > m + timing.ramp_s() => (m + timing.ramp_s(), false),
             _ => (t_rel, true),
         };
-        let (position, velocity, acceleration) = self.motion(t_motion);
+        let (position, velocity, acceleration) = match timing.warp(t_motion) {
+            None => self.motion(t_motion),
+            Some((tau, d_tau, dd_tau)) => {
+                let (p, v, a) = self.motion(tau);
+                (p, v * d_tau, a * (d_tau * d_tau) + v * dd_tau)
+            }
+        };
         if moving {
             PathSample {
                 position,
@@ -349,6 +415,8 @@ impl PathSpec {
                 heading_rad: *heading_rad,
                 yaw_rate_rad_s: 0.0,
                 motion_s: Some(0.0),
+                speed_mps: 0.0,
+                accel_mps2: None,
             },
             Self::Line {
                 start,
@@ -357,12 +425,15 @@ impl PathSpec {
                 start_time_s,
                 heading_rad,
                 yaw_rate_rad_s,
+                accel_mps2,
                 ..
             } => Timing {
                 start_time_s: *start_time_s,
                 heading_rad: *heading_rad,
                 yaw_rate_rad_s: *yaw_rate_rad_s,
                 motion_s: end.map(|e| (Vector3::from(e) - Vector3::from(*start)).norm() / speed_mps),
+                speed_mps: *speed_mps,
+                accel_mps2: *accel_mps2,
             },
             Self::Circle {
                 radius_m,
@@ -371,24 +442,30 @@ impl PathSpec {
                 start_time_s,
                 heading_rad,
                 yaw_rate_rad_s,
+                accel_mps2,
                 ..
             } => Timing {
                 start_time_s: *start_time_s,
                 heading_rad: *heading_rad,
                 yaw_rate_rad_s: *yaw_rate_rad_s,
                 motion_s: laps.map(|l| l * TAU * radius_m / speed_mps),
+                speed_mps: *speed_mps,
+                accel_mps2: *accel_mps2,
             },
             Self::SquareSwipe {
                 speed_mps,
                 start_time_s,
                 heading_rad,
                 yaw_rate_rad_s,
+                accel_mps2,
                 ..
             } => Timing {
                 start_time_s: *start_time_s,
                 heading_rad: *heading_rad,
                 yaw_rate_rad_s: *yaw_rate_rad_s,
                 motion_s: Some(self.polyline_length_m() / speed_mps),
+                speed_mps: *speed_mps,
+                accel_mps2: *accel_mps2,
             },
             Self::Waypoints {
                 speed_mps,
@@ -396,12 +473,15 @@ impl PathSpec {
                 start_time_s,
                 heading_rad,
                 yaw_rate_rad_s,
+                accel_mps2,
                 ..
             } => Timing {
                 start_time_s: *start_time_s,
                 heading_rad: *heading_rad,
                 yaw_rate_rad_s: *yaw_rate_rad_s,
                 motion_s: (!repeat).then(|| self.polyline_length_m() / speed_mps),
+                speed_mps: *speed_mps,
+                accel_mps2: *accel_mps2,
             },
         }
     }
@@ -537,6 +617,7 @@ mod tests {
                 end: Some([3.0, 4.0, 1.0]),
                 direction: None,
                 speed_mps: 0.5,
+                accel_mps2: None,
                 start_time_s: 1.0,
                 heading_rad: 0.0,
                 yaw_rate_rad_s: 0.1,
@@ -546,6 +627,7 @@ mod tests {
                 end: None,
                 direction: Some([1.0, 1.0, 0.0]),
                 speed_mps: 0.2,
+                accel_mps2: None,
                 start_time_s: 0.0,
                 heading_rad: 0.0,
                 yaw_rate_rad_s: 0.0,
@@ -554,6 +636,7 @@ mod tests {
                 center: [0.5, -0.5, 1.5],
                 radius_m: 1.0,
                 speed_mps: 0.5,
+                accel_mps2: None,
                 start_angle_rad: 0.4,
                 clockwise: true,
                 laps: Some(2.0),
@@ -566,6 +649,7 @@ mod tests {
                 side_m: 2.0,
                 lanes: 3,
                 speed_mps: 0.1,
+                accel_mps2: None,
                 start_time_s: 0.0,
                 heading_rad: 0.0,
                 yaw_rate_rad_s: 0.0,
@@ -573,9 +657,43 @@ mod tests {
             PathSpec::Waypoints {
                 points: vec![[0.0, 0.0, 1.0], [1.0, 0.0, 1.0], [1.0, 1.0, 2.0]],
                 speed_mps: 0.3,
+                accel_mps2: None,
                 repeat: true,
                 start_time_s: 0.5,
                 heading_rad: 1.0,
+                yaw_rate_rad_s: 0.0,
+            },
+            // With acceleration limits (indices 6-8).
+            PathSpec::Line {
+                start: [0.0, 0.0, 1.0],
+                end: Some([3.0, 4.0, 1.0]),
+                direction: None,
+                speed_mps: 1.0,
+                accel_mps2: Some(0.5),
+                start_time_s: 1.0,
+                heading_rad: 0.0,
+                yaw_rate_rad_s: 0.1,
+            },
+            PathSpec::Circle {
+                center: [0.5, -0.5, 1.5],
+                radius_m: 1.0,
+                speed_mps: 0.5,
+                accel_mps2: Some(0.25),
+                start_angle_rad: 0.4,
+                clockwise: false,
+                laps: Some(1.5),
+                start_time_s: 2.0,
+                heading_rad: 0.0,
+                yaw_rate_rad_s: 0.0,
+            },
+            PathSpec::Line {
+                start: [0.0, 0.0, 0.0],
+                end: None,
+                direction: Some([1.0, 1.0, 0.0]),
+                speed_mps: 0.2,
+                accel_mps2: Some(0.1),
+                start_time_s: 0.0,
+                heading_rad: 0.0,
                 yaw_rate_rad_s: 0.0,
             },
         ]
@@ -594,6 +712,13 @@ mod tests {
                 let left = (b.position - a.position) / h;
                 let right = (c.position - b.position) / h;
                 if (left - right).norm() > 1e-6 {
+                    continue;
+                }
+                // And within h of where an acceleration limit's ramp starts or ends (the
+                // acceleration jumps there, by design of a trapezoidal speed profile).
+                let accel_left = (b.velocity - a.velocity) / h;
+                let accel_right = (c.velocity - b.velocity) / h;
+                if (accel_left - accel_right).norm() > 1e-3 {
                     continue;
                 }
                 let err_v = (fd_v - b.velocity).norm();
@@ -618,6 +743,62 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn an_acceleration_limit_ramps_the_speed_up_and_down_and_keeps_the_route() {
+        let ramped = &all_kinds()[6];
+        // Line of 5 m at 1 m/s with 0.5 m/s^2: 2 s up, 3 s at speed, 2 s down.
+        assert!((ramped.duration_s().unwrap() - (1.0 + 5.0 + 2.0)).abs() < 1e-12);
+        let speed = |t: f64| ramped.sample(t).velocity.norm();
+        assert_eq!(speed(0.9), 0.0);
+        assert!(
+            (speed(1.0 + 1.0) - 0.5).abs() < 1e-12,
+            "half speed after half the ramp"
+        );
+        assert!((speed(1.0 + 2.5) - 1.0).abs() < 1e-12);
+        assert!(
+            (speed(1.0 + 6.0) - 0.5).abs() < 1e-12,
+            "half speed 1 s before the end"
+        );
+        let s = ramped.sample(1.0 + 1.0);
+        let along = s.acceleration.dot(&s.velocity.normalize());
+        assert!((along - 0.5).abs() < 1e-12, "accelerates at the limit: {along}");
+        // Distance covered: 1 m by the end of the ramp, then 1 m/s.
+        let from_start = |t: f64| (ramped.sample(t).position - Vector3::new(0.0, 0.0, 1.0)).norm();
+        assert!((from_start(3.0) - 1.0).abs() < 1e-12);
+        assert!((from_start(5.0) - 3.0).abs() < 1e-12);
+        let end = ramped.sample(20.0);
+        assert!((end.position - Vector3::new(3.0, 4.0, 1.0)).norm() < 1e-12);
+        assert_eq!(end.velocity, Vector3::zeros());
+        // A circle keeps its radius while it ramps, and lands where 1.5 laps do.
+        let circle = &all_kinds()[7];
+        for i in 0..100 {
+            let r = (circle.sample(2.0 + 0.21 * f64::from(i)).position - Vector3::new(0.5, -0.5, 1.5)).norm();
+            assert!((r - 1.0).abs() < 1e-12, "radius {r}");
+        }
+        let (a, b) = (circle.sample(1e6).position, all_kinds()[3].sample(0.0).position);
+        let opposite = Vector3::new(0.5, -0.5, 1.5) * 2.0 - b;
+        assert!(
+            (a - Vector3::new(opposite.x, opposite.y, 1.5)).norm() < 1e-9,
+            "{a} vs {opposite}"
+        );
+    }
+
+    #[test]
+    fn an_acceleration_limit_too_low_for_the_path_is_an_error() {
+        let mut line = all_kinds()[6].clone();
+        if let PathSpec::Line { accel_mps2, .. } = &mut line {
+            *accel_mps2 = Some(0.1); // 5 m at 1 m/s needs 0.2 m/s^2
+        }
+        let err = line.validate().unwrap_err().to_string();
+        assert!(err.contains("accel_mps2") && err.contains("0.200"), "{err}");
+        if let PathSpec::Line { accel_mps2, .. } = &mut line {
+            *accel_mps2 = Some(-1.0);
+        }
+        assert!(line.validate().unwrap_err().to_string().contains("accel_mps2"));
+        // An unbounded path only ramps up: any positive limit will do.
+        all_kinds()[8].validate().unwrap();
     }
 
     #[test]

@@ -113,6 +113,7 @@ fn circle() -> PathSpec {
         center: [0.0, 0.0, 1.5],
         radius_m: 1.0,
         speed_mps: 0.5,
+        accel_mps2: None,
         start_angle_rad: 0.0,
         clockwise: false,
         laps: Some(2.0),

@@ -30,12 +30,6 @@ fn triad_sequence_passes_f123_f234_f345_in_order() {
 }
 
 #[test]
-#[ignore = "out of reach with the world's 0.05 m range noise: EKF 3D RMSE 0.158 m (x 0.078, y 0.058, \
-            z 0.124) with the NEES-consistent sigma_R = 0.011 (0.235 m with Eq. 10.7's 0.05); the \
-            fixes far from the triads carry ~0.05 m x GDOP error (z worst: 0.2-0.3 m rms over 2 s \
-            at DOP 2.2-2.6, the UAV 1.85 m above cameras several metres away) and the EKF lags the \
-            0 -> 1 m/s start (x 0.30 m rms over 2-4 s); the range EKF, which uses all five robots' \
-            ranges, reaches 0.074 m; the smallest EKF RMSE over sigma_R is about 0.155 m"]
 fn ekf_rmse_3d_is_within_0_10_m() {
     let ekf = &linear_five().summary.estimators["ekf"];
     assert!(

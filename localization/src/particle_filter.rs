@@ -888,10 +888,22 @@ struct NormalChunk {
 }
 
 impl NormalChunk {
-    /// Draws the chunk's standard normals from its seed.
+    /// Draws the chunk's standard normals from its seed, four per loop
+    /// iteration (the same values in the same order as one at a time): the
+    /// ziggurat's rare branch calls `exp`, so a one-draw loop kept its
+    /// pointers on the stack; `examples/pf_cost.rs -- 5000 20`, three
+    /// interleaved rounds, 94.3-94.9 us per update against 97.2-98.5 us.
     fn fill(&mut self) {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(self.seed);
-        for v in &mut self.values {
+        let mut quads = self.values.chunks_exact_mut(4);
+        for q in &mut quads {
+            let a: f64 = StandardNormal.sample(&mut rng);
+            let b: f64 = StandardNormal.sample(&mut rng);
+            let c: f64 = StandardNormal.sample(&mut rng);
+            let d: f64 = StandardNormal.sample(&mut rng);
+            q.copy_from_slice(&[a, b, c, d]);
+        }
+        for v in quads.into_remainder() {
             *v = StandardNormal.sample(&mut rng);
         }
         self.ready = true;

@@ -299,39 +299,37 @@ impl ParticleFilter {
             (w[(0, 0)], w[(0, 1)], w[(0, 2)], w[(1, 1)], w[(1, 2)], w[(2, 2)]);
         let z = *z_rel;
         let weigh = |((cum, xs), part): ((&mut [f64], &[Vector3<f64>]), &mut ChunkPartial)| {
-            // The quadratic forms first, in a loop without calls (a call to
-            // `exp` spills every live float register), then the weights and
-            // their running sum over the chunk, still in L1.
-            let mut min_quad = f64::INFINITY;
+            // The quadratic forms first, in a loop of its own that the
+            // compiler vectorises (no calls, no reduction), then the weights
+            // (vectorised too) and their running sum over the chunk, still in
+            // L1.
             for (c, x) in cum.iter_mut().zip(xs) {
                 let (dx, dy, dz) = (z.x - x.x, z.y - x.y, z.z - x.z);
-                let quad = w00 * dx * dx
+                *c = w00 * dx * dx
                     + w11 * dy * dy
                     + w22 * dz * dz
                     + 2.0 * (w01 * dx * dy + w02 * dx * dz + w12 * dy * dz);
-                // Not `f64::min`: its NaN handling lengthens the chain
-                // through `min_quad` (measured 2.7 -> 2.2 ns per particle
-                // for this loop); a NaN `quad` is skipped either way.
-                if quad < min_quad {
-                    min_quad = quad;
-                }
-                *c = quad;
             }
-            // The weights, element by element (vectorised), then their
-            // running sum.
             for c in cum.iter_mut() {
                 *c = weight_of_quad(*c);
             }
-            let (mut sum, mut sum_sq) = (0.0, 0.0);
+            // The largest weight rides along the running sum (its chain is
+            // as long as the sum's, so it costs nothing); not `f64::max`,
+            // whose NaN handling lengthens it. A NaN weight is skipped here
+            // and makes the sums NaN.
+            let (mut sum, mut sum_sq, mut max_w) = (0.0, 0.0, 0.0);
             for c in cum.iter_mut() {
                 let w = *c;
                 sum += w;
                 sum_sq += w * w;
+                if w > max_w {
+                    max_w = w;
+                }
                 *c = sum;
             }
             part.sum = sum;
             part.sum_sq = sum_sq;
-            part.min_quad = min_quad;
+            part.min_quad = quad_of_weight(max_w);
         };
         if in_parallel(self.particles.len()) {
             self.cumulative
@@ -496,37 +494,7 @@ impl ParticleFilter {
             }
             let normals = &drawn.values;
             let k0 = chunk_index * CHUNK;
-            // The first source whose cumulative weight reaches the target;
-            // its chunk's start offset.
-            let mut i = first_reaching(m, (u + k0 as f64) * step, |i| cumulative_at(starts, local, i));
-            let mut start = starts[i / CHUNK];
-            let mut source = particles[i];
-            let mut next_cumulative = start + local[i];
-            // The output index as a float, counted up by 1.0: exact (below
-            // 2^53), so bit for bit `(k0 + j) as f64`, without the conversion.
-            let mut k_f = k0 as f64;
-            // The walk alone: each output slot gets its source particle.
-            for slot in out.iter_mut() {
-                let target = (u + k_f) * step;
-                k_f += 1.0;
-                if target > next_cumulative && i + 1 < m {
-                    // Walk to the next source that reaches the target,
-                    // `start + local[i]` as in `cumulative_at`.
-                    loop {
-                        i += 1;
-                        if i % CHUNK == 0 {
-                            start = starts[i / CHUNK];
-                        }
-                        next_cumulative = start + local[i];
-                        if target > next_cumulative && i + 1 < m {
-                            continue;
-                        }
-                        break;
-                    }
-                    source = particles[i];
-                }
-                *slot = source;
-            }
+            systematic_walk(out, k0, u, step, particles, starts, local);
             // Then the proposal draw for every slot, without branches.
             for (slot, n) in out.iter_mut().zip(normals.chunks_exact(3)) {
                 let x = a * *slot + c;
@@ -987,6 +955,55 @@ struct ChunkPartial {
     s2: Matrix3<f64>,
 }
 
+/// The walk of systematic resampling for the output slots `out`, the first
+/// of them slot `k0`: each slot `k` gets the first source particle whose
+/// cumulative weight ([`cumulative_at`]) reaches the pointer `(u + k) step`.
+/// A function of its own, not inlined into the refill: in the refill's body
+/// the draw loop's constants took the registers and the walk kept its state
+/// on the stack.
+#[inline(never)]
+fn systematic_walk(
+    out: &mut [Vector3<f64>],
+    k0: usize,
+    u: f64,
+    step: f64,
+    particles: &[Vector3<f64>],
+    starts: &[f64],
+    local: &[f64],
+) {
+    let m = particles.len();
+    // The first source whose cumulative weight reaches the target; its
+    // chunk's start offset.
+    let mut i = first_reaching(m, (u + k0 as f64) * step, |i| cumulative_at(starts, local, i));
+    let mut start = starts[i / CHUNK];
+    let mut source = particles[i];
+    let mut next_cumulative = start + local[i];
+    // The output index as a float, counted up by 1.0: exact (below 2^53), so
+    // bit for bit `(k0 + j) as f64`, without the conversion.
+    let mut k_f = k0 as f64;
+    for slot in out.iter_mut() {
+        let target = (u + k_f) * step;
+        k_f += 1.0;
+        if target > next_cumulative && i + 1 < m {
+            // Walk to the next source that reaches the target, `start +
+            // local[i]` as in `cumulative_at`.
+            loop {
+                i += 1;
+                if i % CHUNK == 0 {
+                    start = starts[i / CHUNK];
+                }
+                next_cumulative = start + local[i];
+                if target > next_cumulative && i + 1 < m {
+                    continue;
+                }
+                break;
+            }
+            source = particles[i];
+        }
+        *slot = source;
+    }
+}
+
 /// The weights are degenerate when even the best particle's squared
 /// Mahalanobis distance `min_quad` (`-2 max_lw`) exceeds `threshold`, or when
 /// anything is not finite (a NaN `min_quad` or ESS, an ESS of `0/0` when every
@@ -1069,6 +1086,15 @@ fn weight_of_quad(quad: f64) -> f64 {
     let k_bits = t.to_bits().wrapping_sub(ROUND.to_bits());
     let scale = f64::from_bits(k_bits.wrapping_add(1023).wrapping_shl(52));
     p * scale
+}
+
+/// The quadratic form whose [`weight_of_quad`] is `w`: `-2 ln w` (to
+/// rounding), infinite for `w = 0`. For the smallest `quad` of a chunk from
+/// its largest weight; below the clamp of `weight_of_quad` (`quad` beyond
+/// 1400) it gives 1400, which is as degenerate as the true value (the
+/// threshold is the [`DEGENERACY_PROBABILITY`] quantile, about 45).
+fn quad_of_weight(w: f64) -> f64 {
+    if w > 0.0 { -2.0 * w.ln() } else { f64::INFINITY }
 }
 
 /// Three independent standard normal draws.

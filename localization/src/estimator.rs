@@ -459,14 +459,37 @@ pub trait PositionEstimator: Send {
     }
 }
 
-/// `e^T S^{-1} e` for a symmetric positive definite `s`, by Cholesky.
+/// `e^T S^{-1} e` for a symmetric positive definite `s` (its symmetric part),
+/// by the `L D L^T` factorisation written out for 3x3: `S = L D L^T` with
+/// unit lower-triangular `L`, `L y = e`, and `e^T S^{-1} e = Σ y_i² / d_i`.
+/// The same pivots as a Cholesky factorisation (`d_i` are the squares of its
+/// diagonal), without its square roots and loops: the MRL takes this for every
+/// estimator's NEES and gate at every step. A pivot that is not positive (or
+/// NaN) is [`LocalizationError::NotPositiveDefinite`], as for Cholesky.
 pub fn mahalanobis2(e: &Vector3<f64>, s: &Matrix3<f64>) -> Result<f64, LocalizationError> {
-    let chol = symmetrize3(s)
-        .cholesky()
-        .ok_or(LocalizationError::NotPositiveDefinite {
-            what: "covariance in Mahalanobis distance",
-        })?;
-    Ok(e.dot(&chol.solve(e)))
+    let s = symmetrize3(s);
+    let not_pd = LocalizationError::NotPositiveDefinite {
+        what: "covariance in Mahalanobis distance",
+    };
+    let d0 = s[(0, 0)];
+    if d0.is_nan() || d0 <= 0.0 {
+        return Err(not_pd);
+    }
+    let (l10, l20) = (s[(1, 0)] / d0, s[(2, 0)] / d0);
+    let d1 = s[(1, 1)] - s[(1, 0)] * l10;
+    if d1.is_nan() || d1 <= 0.0 {
+        return Err(not_pd);
+    }
+    let s21 = s[(2, 1)] - s[(2, 0)] * l10;
+    let l21 = s21 / d1;
+    let d2 = s[(2, 2)] - s[(2, 0)] * l20 - s21 * l21;
+    if d2.is_nan() || d2 <= 0.0 {
+        return Err(not_pd);
+    }
+    let y0 = e.x;
+    let y1 = e.y - l10 * y0;
+    let y2 = e.z - l20 * y0 - l21 * y1;
+    Ok(y0 * y0 / d0 + y1 * y1 / d1 + y2 * y2 / d2)
 }
 
 /// `(m + m^T) / 2`.
@@ -572,12 +595,20 @@ impl GaussianBelief {
     }
 
     /// Alg. 3 steps 2-3: `x̄ = g(u, x)`, `Σ̄ = G Σ G^T + R_t` with `G = A`
-    /// (Eq. 5.7).
+    /// (Eq. 5.7), written out for `A = [[I, 0], [0, 0]]` (Eq. 5.4): the
+    /// position moves by `u dt` and the velocity becomes `u`; `G Σ G^T` keeps
+    /// the position block of `Σ` and zeroes the rest, so `Σ̄` is that block
+    /// plus `R_pp` beside `R_vv`. The same values as the 6x6 products (the
+    /// test below), without their 400-odd multiplications: the MRL predicts
+    /// both Gaussian filters at 100 Hz.
     pub fn predict(&mut self, model: &VelocityModel, u_velocity: &Vector3<f64>, dt_s: f64) {
-        let g = VelocityModel::a();
-        self.x = VelocityModel::g(&self.x, u_velocity, dt_s);
-        self.p = g * self.p * g.transpose() + model.r_t(dt_s);
-        self.p = (self.p + self.p.transpose()) * 0.5;
+        let position = self.x.fixed_rows::<3>(0) + u_velocity * dt_s;
+        self.x.fixed_rows_mut::<3>(0).copy_from(&position);
+        self.x.fixed_rows_mut::<3>(3).copy_from(u_velocity);
+        let p_pp = symmetrize3(&(self.p.fixed_view::<3, 3>(0, 0) + model.r_position(dt_s)));
+        self.p = StateMatrix::zeros();
+        self.p.fixed_view_mut::<3, 3>(0, 0).copy_from(&p_pp);
+        self.p.fixed_view_mut::<3, 3>(3, 3).copy_from(&model.r_velocity());
     }
 
     /// Alg. 3 steps 4-6 for a linearised measurement of dimension `M`:
@@ -661,6 +692,60 @@ impl GaussianBelief {
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
+
+    /// A reproducible stream of uniform draws in [-0.5, 0.5).
+    fn centred_uniforms(seed: u64) -> impl FnMut() -> f64 {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(seed);
+        move || rng.random::<f64>() - 0.5
+    }
+
+    #[test]
+    fn mahalanobis2_matches_the_cholesky_solve_and_rejects_what_cholesky_rejects() {
+        let mut next = centred_uniforms(0x9e37_79b9_7f4a_7c15);
+        for _ in 0..200 {
+            let l = Matrix3::from_fn(|_, _| next());
+            let s = l * l.transpose() + Matrix3::identity() * 1e-3;
+            let e = Vector3::new(next(), next(), next());
+            let want = e.dot(&s.cholesky().unwrap().solve(&e));
+            let got = mahalanobis2(&e, &s).unwrap();
+            assert!((got - want).abs() <= 1e-9 * want.max(1.0), "{got} vs {want}");
+        }
+        let e = Vector3::new(1.0, 2.0, 3.0);
+        for bad in [
+            Matrix3::zeros(),
+            Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, 1.0)),
+            Matrix3::new(1.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 1.0), // indefinite
+            Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, f64::NAN)),
+        ] {
+            assert!(bad.cholesky().is_none());
+            assert!(matches!(
+                mahalanobis2(&e, &bad),
+                Err(LocalizationError::NotPositiveDefinite { .. })
+            ));
+        }
+    }
+
+    #[test]
+    fn the_written_out_prediction_equals_the_matrix_products_of_eq_5_7() {
+        let model = VelocityModel::default();
+        let mut next = centred_uniforms(0x2545_f491_4f6c_dd1d);
+        for _ in 0..50 {
+            let x = StateVector::from_fn(|_, _| next());
+            let l = StateMatrix::from_fn(|_, _| next());
+            let p = l * l.transpose();
+            let u = Vector3::new(next(), next(), next());
+            let dt = 0.01 * (1.0 + next());
+            let mut belief = GaussianBelief { x, p };
+            belief.predict(&model, &u, dt);
+            let g = VelocityModel::a();
+            let x_eq = VelocityModel::g(&x, &u, dt);
+            let p_eq = g * p * g.transpose() + model.r_t(dt);
+            let p_eq = (p_eq + p_eq.transpose()) * 0.5;
+            assert_eq!(belief.x, x_eq);
+            assert_eq!(belief.p, p_eq);
+        }
+    }
 
     #[test]
     fn process_model_integrates_commanded_velocity_and_replaces_velocity() {

@@ -36,8 +36,6 @@ use std::time::Duration;
 use criterion::{Criterion, criterion_group, criterion_main};
 use recordings::{McapReader, Records};
 use sim::cli::replay::replay;
-use sim::mrl::EstimatorKind;
-use sim::record::RunSettings;
 use worlds::World;
 
 /// The whole recorded run of `world` into `dir`, as `mrl run` does it; its wall time.
@@ -55,15 +53,7 @@ fn bench(c: &mut Criterion) {
     let mcap = dir.join("run.mcap");
     let kinds = [Records::Truth, Records::MrlInputs, Records::Events];
     let recording = McapReader::open_only(&mcap, &kinds).unwrap();
-    let own = RunSettings::from_header(&recording.header)
-        .unwrap()
-        .mrl_config()
-        .unwrap();
-    let mut all_5000 = own.clone();
-    all_5000.particles = 5000;
-    let mut pf_5000 = all_5000.clone();
-    pf_5000.estimators = vec![EstimatorKind::Pf];
-    pf_5000.active = EstimatorKind::Pf;
+    let [own, all_5000, pf_5000] = support::replay_configs(&recording);
 
     let mut g = c.benchmark_group("replay");
     g.sample_size(10);

@@ -54,3 +54,20 @@ pub fn timed_run_split(
     }
     (looped, started.elapsed())
 }
+
+/// The replay settings the replay benches compare: the recording's own, and 5000 particles
+/// with all of the run's estimators and with the particle filter alone (`mrl replay
+/// --particles 5000 [--estimator pf]`).
+#[allow(dead_code)] // the replay benches only
+pub fn replay_configs(recording: &recordings::Recording) -> [sim::mrl::MrlConfig; 3] {
+    let own = RunSettings::from_header(&recording.header)
+        .expect("the recording's header")
+        .mrl_config()
+        .expect("the recording's MRL settings");
+    let mut all_5000 = own.clone();
+    all_5000.particles = 5000;
+    let mut pf_5000 = all_5000.clone();
+    pf_5000.estimators = vec![sim::mrl::EstimatorKind::Pf];
+    pf_5000.active = sim::mrl::EstimatorKind::Pf;
+    [own, all_5000, pf_5000]
+}

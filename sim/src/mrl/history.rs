@@ -144,18 +144,22 @@ impl<T: Lerp> TimeRing<T> {
         if t_ns >= newest_ns {
             return Some(newest);
         }
-        // Walk back to the newest sample at or before t_ns.
-        let mut later = (newest_ns, newest);
-        for k in (0..self.len - 1).rev() {
-            let (t_k, v_k) = self.get(k);
+        // Walk back over the times alone (no modulo, no copies of the
+        // values) to the newest sample at or before t_ns; `later` is the
+        // slot after it.
+        let capacity = self.times_ns.len();
+        let mut later = self.slot(self.len - 1);
+        for _ in 0..self.len - 1 {
+            let earlier = if later == 0 { capacity - 1 } else { later - 1 };
+            let t_k = self.times_ns[earlier];
             if t_k <= t_ns {
-                let (t_l, v_l) = later;
+                let t_l = self.times_ns[later];
                 let w = (t_ns - t_k) as f64 / (t_l - t_k) as f64;
-                return Some(v_k.lerp(&v_l, w));
+                return Some(self.values[earlier].lerp(&self.values[later], w));
             }
-            later = (t_k, v_k);
+            later = earlier;
         }
-        Some(later.1)
+        Some(self.values[later])
     }
 }
 

@@ -356,7 +356,8 @@ impl PathSpec {
         Ok(())
     }
 
-    /// Time at which the path is complete \[s\] (start time plus motion time), `None` for paths that
+    /// Time at which the path is complete \[s\] (start time plus motion time, which an acceleration
+    /// limit lengthens by `speed / accel`), `None` for paths that
     /// run forever (unbounded line, circle without `laps`, repeating waypoints). A hold is complete at 0.
     pub fn duration_s(&self) -> Option<f64> {
         let t = self.timing();

@@ -14,8 +14,8 @@ pub(crate) fn validate_path(path: &FieldPath, spec: &PathSpec, duration_s: f64) 
         return Err(check::inconsistent(
             path.clone(),
             format!(
-                "the path ends at {end_s} s (start time plus travel at its speed), after the \
-                 world's duration_s = {duration_s} s"
+                "the path ends at {end_s} s (start time plus travel at its speed, plus its \
+                 speed ramps with `accel_mps2`), after the world's duration_s = {duration_s} s"
             ),
         ));
     }

@@ -270,14 +270,15 @@ impl ParticleFilter {
         self.cloud_cov + self.pending_r
     }
 
-    /// Step 7 of Alg. 4 fused into one chunked pass over the particles (two
-    /// loops per chunk over data in L1, see the comment inside): for
+    /// Step 7 of Alg. 4 fused into one chunked pass over the particles (three
+    /// loops per chunk over data in L1, see the comments inside): for
     /// particle `i` the quadratic form `quad_i = d^T Q'^{-1} d`,
     /// `d = z_rel - x^[i]` (`z_rel` is the fix less the pending shift), its
-    /// weight `w_i = exp(-quad_i / 2)`, written as the chunk-local running sum
-    /// into `self.cumulative`, and per chunk `Σw`, `Σw²` and the smallest
-    /// `quad`; then the chunk start offsets. Returns the effective sample size
-    /// `(Σw)²/Σw²` and the smallest `quad` of the set.
+    /// weight `w_i = exp(-quad_i / 2)` ([`weight_of_quad`]), written as the
+    /// chunk-local running sum into `self.cumulative`, and per chunk `Σw`,
+    /// `Σw²` and the smallest `quad` (from the largest weight,
+    /// [`quad_of_weight`]); then the chunk start offsets. Returns the
+    /// effective sample size `(Σw)²/Σw²` and the smallest `quad` of the set.
     ///
     /// The weights are not divided by the largest one (no max pass). This is
     /// exact enough because `w_i = exp(-quad_i / 2) <= 1` cannot overflow,
@@ -289,7 +290,7 @@ impl ParticleFilter {
     /// A particle whose weight does lose precision to underflow weighs less
     /// than 1.3e-298 of the best one: its chance to be drawn
     /// (`M w_i / Σw` < 1e-288 for `M` < 1e9) is nil, with or without the max
-    /// subtraction. Resampling and the ESS are invariant to the common scale
+    /// subtraction (and `weight_of_quad` stops at `exp(-700)` anyway). Resampling and the ESS are invariant to the common scale
     /// of the weights, so the result is the max-subtracted one up to
     /// rounding. A NaN `quad` (never expected: the inputs are checked) makes
     /// the sums and the ESS NaN, which the degeneracy test catches.

@@ -5,6 +5,11 @@
 //! holds the last point, both with zero velocity. The heading is `heading_rad + yaw_rate_rad_s * t`
 //! with `t` the time since the start (clamped to the path's duration), so a constant heading is the
 //! default, as for the thesis' robots which do not rotate (Fig. 4.16).
+//!
+//! By default the speed jumps to `speed_mps` at the start (and to 0 at the end); with
+//! `accel_mps2` it ramps there at that rate instead, along the same route, which is what a vehicle
+//! can follow (a quadrotor cannot step its velocity, and its estimator's input `u_t` is the
+//! commanded velocity, Eq. 5.2).
 
 use crate::RobotsError;
 use nalgebra::Vector3;

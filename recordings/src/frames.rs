@@ -421,6 +421,20 @@ pub struct MrlInputsFrame {
     /// velocity, position covariance and velocity covariance (row-major), or the word 0 when
     /// it has no belief yet.
     pub beliefs_fnv1a: u64,
+    /// The run's solvability check of this step (the chosen triad's `exact` solvability at
+    /// the true quadrotor position, the run's `solvable_fraction`), when the step had one:
+    /// a replay whose own check has the same inputs (the same fingerprint) takes its result
+    /// instead of evaluating it again.
+    pub solvability: Option<RecordedCheck>,
+}
+
+/// A solvability check's result as [`MrlInputsFrame::solvability`] records it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RecordedCheck {
+    /// FNV-1a (64 bit) fingerprint of the check's inputs (its producer defines the words).
+    pub inputs_fnv1a: u64,
+    /// Whether the check held.
+    pub solvable: bool,
 }
 
 /// Errors of one MRL estimator against the truth.

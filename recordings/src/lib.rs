@@ -26,9 +26,9 @@ pub use error::RecordingError;
 pub use frames::{
     Belief, CameraRangeFrame, EstimatorMetrics, EstimatorState, FixFailureCounts, FixInput, FloorPatchInfo,
     FormationFrame, Frame, LaserScanFrame, LogEvent, LogLevel, Mat3, MeasurementUsed, MetricsFrame,
-    MrlInputRecord, MrlInputsFrame, MrlStepFrame, Pose2, Pose3, RangeInput, RobotEstimateFrame, RobotInfo,
-    RobotMetrics, RunHeader, SolvabilitySliceFrame, TriadChoice, TruthFrame, UpdateOutcome,
-    UpdateReportRecord, Vec3, WallInfo,
+    MrlInputRecord, MrlInputsFrame, MrlStepFrame, Pose2, Pose3, RangeInput, RecordedCheck,
+    RobotEstimateFrame, RobotInfo, RobotMetrics, RunHeader, SolvabilitySliceFrame, TriadChoice, TruthFrame,
+    UpdateOutcome, UpdateReportRecord, Vec3, WallInfo,
 };
 pub use mcap_reader::{
     ChannelSummary, McapReader, McapSummary, Recording, Records, decode_every_message, summary,

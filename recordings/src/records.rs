@@ -13,8 +13,8 @@ use crate::codec::schema_name;
 use crate::frames::{
     Belief, CameraRangeFrame, EstimatorMetrics, EstimatorState, FixFailureCounts, FixInput, FloorPatchInfo,
     FormationFrame, Mat3, MeasurementUsed, MetricsFrame, MrlInputRecord, MrlInputsFrame, MrlStepFrame, Pose2,
-    Pose3, RangeInput, RobotEstimateFrame, RobotInfo, RobotMetrics, RunHeader, TriadChoice, TruthFrame,
-    UpdateOutcome, UpdateReportRecord, WallInfo,
+    Pose3, RangeInput, RecordedCheck, RobotEstimateFrame, RobotInfo, RobotMetrics, RunHeader, TriadChoice,
+    TruthFrame, UpdateOutcome, UpdateReportRecord, WallInfo,
 };
 
 /// The prost types generated from `proto/mrl.proto` (package `mrl`), for readers that want
@@ -570,6 +570,8 @@ impl Record for MrlInputsFrame {
             }
         });
         m.beliefs_fnv1a = self.beliefs_fnv1a;
+        m.solvability_check_fnv1a = self.solvability.map(|c| c.inputs_fnv1a);
+        m.solvable = self.solvability.map(|c| c.solvable);
     }
 
     fn from_msg(m: proto::MrlInputs) -> Result<Self, String> {
@@ -597,6 +599,14 @@ impl Record for MrlInputsFrame {
             u_t_mps: arr(&m.u_t_mps, "u_t_mps")?,
             inputs: each(&m.inputs, "inputs", input)?,
             beliefs_fnv1a: m.beliefs_fnv1a,
+            solvability: match (m.solvability_check_fnv1a, m.solvable) {
+                (Some(inputs_fnv1a), Some(solvable)) => Some(RecordedCheck {
+                    inputs_fnv1a,
+                    solvable,
+                }),
+                (None, None) => None,
+                _ => return Err("solvability_check_fnv1a and solvable come together".into()),
+            },
         })
     }
 }
@@ -852,6 +862,10 @@ mod tests {
                 })
                 .collect(),
             beliefs_fnv1a: 7,
+            solvability: poses.then_some(RecordedCheck {
+                inputs_fnv1a: 0x0123_4567_89ab_cdef,
+                solvable: true,
+            }),
         };
         for f in [inputs(true), inputs(false), inputs(true)] {
             f.encode_into(&mut scratch, &mut buf);

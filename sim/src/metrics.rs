@@ -46,6 +46,59 @@ impl SolvabilityCheck {
             .and_then(|t| solvability_exact(&t, &self.receiver))
             .is_ok_and(|s| s >= threshold)
     }
+
+    /// A fingerprint of the check with `threshold`, so that a recorded result can stand in
+    /// for [`SolvabilityCheck::is_solvable`] where the inputs are the same bit for bit:
+    /// [`Fnv1a`] over the bits of the stations, their covariances (row-major), the range
+    /// sigma, the receiver and the threshold.
+    pub fn fingerprint(&self, threshold: f64) -> u64 {
+        let mut h = Fnv1a::new();
+        for (p, c) in self.stations.iter().zip(&self.station_covs) {
+            h.values(p.iter().copied());
+            h.values(c.transpose().iter().copied());
+        }
+        h.values([self.sigma_m]);
+        h.values(self.receiver.iter().copied());
+        h.values([threshold]);
+        h.finish()
+    }
+}
+
+/// FNV-1a (64 bit, offset basis `0xcbf29ce484222325`, prime `0x100000001b3`) over 64-bit
+/// words: the fingerprints of the recordings ([`crate::record::beliefs_fnv1a`],
+/// [`SolvabilityCheck::fingerprint`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Fnv1a(u64);
+
+impl Fnv1a {
+    /// The empty hash.
+    pub const fn new() -> Self {
+        Self(0xcbf2_9ce4_8422_2325)
+    }
+
+    /// Hashes one word.
+    pub fn word(&mut self, w: u64) {
+        self.0 ^= w;
+        self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+
+    /// Hashes each value's IEEE-754 bits as a word.
+    pub fn values(&mut self, values: impl IntoIterator<Item = f64>) {
+        for v in values {
+            self.word(v.to_bits());
+        }
+    }
+
+    /// The hash.
+    pub fn finish(self) -> u64 {
+        self.0
+    }
+}
+
+impl Default for Fnv1a {
+    fn default() -> Self {
+        Self::new()
+    }
 }
 
 /// Thresholds and the process model of the bound.
@@ -418,11 +471,15 @@ impl RunMetrics {
     /// stations and covariances of the step's ranges and the largest of their
     /// range sigmas (a step without a triad counts as not solvable); a triad
     /// switch when the triad's number changes.
-    pub fn observe_step(&mut self, out: &MrlStepOutput, truth: &Vector3<f64>) {
-        if let Some(check) = self.observe_step_deferred(out, truth) {
-            let solvable = check.is_solvable(self.config.solvable_threshold);
-            self.count_solvable(u64::from(solvable));
-        }
+    ///
+    /// Returns the step's solvability check as its [`SolvabilityCheck::fingerprint`] and
+    /// result (`None` without a check), for the recording.
+    pub fn observe_step(&mut self, out: &MrlStepOutput, truth: &Vector3<f64>) -> Option<(u64, bool)> {
+        let check = self.observe_step_deferred(out, truth)?;
+        let threshold = self.config.solvable_threshold;
+        let solvable = check.is_solvable(threshold);
+        self.count_solvable(u64::from(solvable));
+        Some((check.fingerprint(threshold), solvable))
     }
 
     /// [`RunMetrics::observe_step`] without its solvability check, which it returns

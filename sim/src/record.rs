@@ -47,9 +47,9 @@ use nalgebra::{Matrix3, Vector2, Vector3};
 use recordings::{
     self as rec, Belief, CameraRangeFrame, EstimatorMetrics, EstimatorState, FixFailureCounts, FixInput,
     FloorPatchInfo, FormationFrame, FrameSink, LaserScanFrame, LogEvent, LogLevel, Mat3, MeasurementUsed,
-    MetricsFrame, MrlInputRecord, MrlInputsFrame, MrlStepFrame, Pose3, RangeInput, Recording, RecordingError,
-    RerunConfig, RerunOutput, RobotEstimateFrame, RobotInfo, RobotMetrics, RunHeader, SolvabilitySliceFrame,
-    TriadChoice, TruthFrame, UpdateReportRecord, WallInfo,
+    MetricsFrame, MrlInputRecord, MrlInputsFrame, MrlStepFrame, Pose3, RangeInput, RecordedCheck, Recording,
+    RecordingError, RerunConfig, RerunOutput, RobotEstimateFrame, RobotInfo, RobotMetrics, RunHeader,
+    SolvabilitySliceFrame, TriadChoice, TruthFrame, UpdateReportRecord, WallInfo,
 };
 use recordings::{McapWriter, RerunWriter};
 use serde::{Deserialize, Serialize};
@@ -57,7 +57,7 @@ use worlds::World;
 
 use crate::Simulation;
 use crate::metrics::{
-    LOST_AFTER_S, MetricsConfig, RunInfo, RunMetrics, SolvabilityCheck, Summary, TRACKED_THRESHOLD_M,
+    Fnv1a, LOST_AFTER_S, MetricsConfig, RunInfo, RunMetrics, SolvabilityCheck, Summary, TRACKED_THRESHOLD_M,
 };
 use crate::mrl::{
     EstimatorKind, EstimatorOutput, FixFailures, FixOutput, MrlConfig, MrlInput, MrlStepOutput, RangeUsed,
@@ -128,32 +128,24 @@ fn estimator_kind(name: &str) -> Option<EstimatorKind> {
 /// the word 1 and the bits of position, velocity, position covariance and velocity covariance
 /// (row-major), or the word 0 without a belief.
 pub fn beliefs_fnv1a(out: &MrlStepOutput) -> u64 {
-    const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
-    const PRIME: u64 = 0x0000_0100_0000_01b3;
-    let mut h = OFFSET;
-    let mut word = |w: u64| {
-        h ^= w;
-        h = h.wrapping_mul(PRIME);
-    };
+    let mut h = Fnv1a::new();
     for e in &out.estimators {
         match &e.estimate {
-            None => word(0),
+            None => h.word(0),
             Some(est) => {
-                word(1);
-                let values = est
-                    .position
-                    .iter()
-                    .chain(est.velocity.iter())
-                    .copied()
-                    .chain(row_major(&est.position_cov))
-                    .chain(row_major(&est.velocity_cov));
-                for v in values {
-                    word(v.to_bits());
-                }
+                h.word(1);
+                h.values(
+                    est.position
+                        .iter()
+                        .chain(est.velocity.iter())
+                        .copied()
+                        .chain(row_major(&est.position_cov))
+                        .chain(row_major(&est.velocity_cov)),
+                );
             }
         }
     }
-    h
+    h.finish()
 }
 
 /// The entries of a 3x3 matrix row by row.
@@ -629,6 +621,10 @@ struct CameraSnapshot {
     station_cov: Matrix3<f64>,
 }
 
+/// An MRL step as the recorder takes it: the node's output, its inputs since the previous
+/// step, and the metrics' solvability check of the step (fingerprint and result).
+type StepSnapshot = (MrlStepOutput, Vec<MrlInput>, Option<(u64, bool)>);
+
 /// What one physics step left to record, copied cheaply on the simulation thread; the frames
 /// are built from it on the writer thread.
 #[derive(Debug, Clone, Default)]
@@ -640,7 +636,7 @@ struct Snapshot {
     write_truth: bool,
     cameras: Vec<CameraSnapshot>,
     /// The node's output and its inputs since the previous step, when it stepped.
-    step: Option<Box<(MrlStepOutput, Vec<MrlInput>)>>,
+    step: Option<Box<StepSnapshot>>,
     /// The robots' estimates, at the state rate.
     robots: Vec<RobotSnapshot>,
     /// The formation controller's state, at the state rate.
@@ -689,8 +685,8 @@ impl FrameBuilder {
             self.camera(cam)?;
         }
         if let Some(step) = snap.step {
-            let (out, inputs) = *step;
-            self.step(&out, &inputs, snap.truth.as_ref())?;
+            let (out, inputs, solvability) = *step;
+            self.step(&out, &inputs, solvability, snap.truth.as_ref())?;
             self.last_output = Some(out);
         }
         for robot in &snap.robots {
@@ -796,6 +792,7 @@ impl FrameBuilder {
         &mut self,
         out: &MrlStepOutput,
         pending: &[MrlInput],
+        solvability: Option<(u64, bool)>,
         truth: Option<&TruthFrame>,
     ) -> Result<(), RecordingError> {
         let t = out.t_ns;
@@ -839,6 +836,10 @@ impl FrameBuilder {
             u_t_mps: vec3(&out.u_t),
             inputs,
             beliefs_fnv1a: beliefs_fnv1a(out),
+            solvability: solvability.map(|(inputs_fnv1a, solvable)| RecordedCheck {
+                inputs_fnv1a,
+                solvable,
+            }),
         })?;
         let truth_p = truth.map(|f| na_vec3(&f.uav.position_m));
         let frame = step_frame(out, self.steps, &self.header, &self.ids, truth_p.as_ref());
@@ -1249,7 +1250,7 @@ impl RunRecorder {
             };
             let mut inputs: Vec<MrlInput> = self.pending.drain(..=end).collect();
             inputs.pop();
-            snap.step = Some(Box::new((node.output().clone(), inputs)));
+            snap.step = Some(Box::new((node.output().clone(), inputs, sim.mrl_solvability)));
             self.counts.mrl_steps += 1;
             self.counts.mrl_inputs += 1;
         }
@@ -1814,7 +1815,15 @@ impl<'a> RecordedMetrics<'a> {
             }
         }
         let uav = na_vec3(&truth.uav.position_m);
-        let check = self.metrics.observe_step_deferred(out, &uav);
+        let mut check = self.metrics.observe_step_deferred(out, &uav);
+        // The run's own result where this check has its inputs, bit for bit.
+        let threshold = self.metrics.solvable_threshold();
+        if let (Some(c), Some(recorded)) = (&check, inputs.and_then(|f| f.solvability))
+            && c.fingerprint(threshold) == recorded.inputs_fnv1a
+        {
+            self.metrics.count_solvable(u64::from(recorded.solvable));
+            check = None;
+        }
         if let Some(sp) = &truth.uav_setpoint_m {
             self.metrics.observe_uav_path_error((uav - na_vec3(sp)).norm());
         }

@@ -87,6 +87,9 @@ pub struct Simulation {
     pub mrl: Option<MrlNode>,
     /// Whether the MRL node stepped in the last step.
     pub mrl_stepped: bool,
+    /// That step's solvability check as the metrics evaluated it (its fingerprint and
+    /// result, [`RunMetrics::observe_step`]), for the recording; `None` without one.
+    pub mrl_solvability: Option<(u64, bool)>,
     /// The run's metrics (fed at every MRL step).
     pub metrics: Option<RunMetrics>,
     /// What the formation controller computed at its last step (`u_C`, centre, heading).
@@ -185,6 +188,7 @@ impl Simulation {
             camera_events: Vec::with_capacity(perception.len()),
             mrl,
             mrl_stepped: false,
+            mrl_solvability: None,
             metrics,
             formation_status: None,
             mrl_task: Periodic::new(world.localization.rate_hz, 0),
@@ -329,13 +333,14 @@ impl Simulation {
             .unwrap_or_else(Vector3::zeros);
         let out = node.step(self.now_ns, u_t);
         self.mrl_stepped = true;
+        self.mrl_solvability = None;
         let (Some(metrics), Some(quad)) = (&mut self.metrics, &self.quadrotor) else {
             return Ok(());
         };
         let Some(truth) = self.physics.body_state(quad.body) else {
             return Ok(());
         };
-        metrics.observe_step(out, &truth.position_m);
+        self.mrl_solvability = metrics.observe_step(out, &truth.position_m);
         metrics.observe_uav_path_error((truth.position_m - quad.setpoint.position_m).norm());
         for robot in &self.robots {
             let t = self.physics.planar_state(robot.body);

@@ -119,3 +119,56 @@ fn replay_reports_its_speed_against_the_run_beside_the_recording() {
     let (_, stdout, _) = run_mrl(&["replay", mcap.to_str().unwrap()]);
     assert!(!stdout.contains("the run took"), "{stdout}");
 }
+
+#[test]
+fn replay_takes_the_runs_solvability_result_only_where_its_check_has_the_same_inputs() {
+    use recordings::{McapReader, Records};
+    use sim::cli::replay::replay;
+    use sim::record::RunSettings;
+
+    let run = record("replay_solvability", &rt_circle(), &["--duration", "10"]);
+    let kinds = [Records::Truth, Records::MrlInputs, Records::Events];
+    let recording = McapReader::open_only(run.mcap(), &kinds).unwrap();
+    let config = RunSettings::from_header(&recording.header)
+        .unwrap()
+        .mrl_config()
+        .unwrap();
+    let checked = recording
+        .mrl_inputs
+        .iter()
+        .filter(|f| f.solvability.is_some())
+        .count();
+    let steps = recording.mrl_inputs.len();
+    assert!(
+        checked > steps / 2,
+        "{checked} of {steps} steps carry the run's check"
+    );
+    let fraction = |r: &recordings::Recording| {
+        replay(r, &config, false)
+            .unwrap()
+            .metrics
+            .metrics()
+            .solvable_fraction()
+    };
+    let recorded = run.summary["solvable_fraction"].as_f64().unwrap();
+    assert_eq!(fraction(&recording), recorded);
+
+    // Flip every recorded result: the replay takes them (its checks have the same inputs).
+    let mut flipped = recording.clone();
+    for f in &mut flipped.mrl_inputs {
+        if let Some(c) = &mut f.solvability {
+            c.solvable = !c.solvable;
+        }
+    }
+    // The replay's steps are the recording's, so the solvable count is the fraction times them.
+    let solvable = (recorded * steps as f64).round() as usize;
+    let expected = (checked - solvable) as f64 / steps as f64;
+    assert_eq!(fraction(&flipped), expected, "flipped results");
+    // With other fingerprints (other inputs) they are not used: the replay evaluates its own.
+    for f in &mut flipped.mrl_inputs {
+        if let Some(c) = &mut f.solvability {
+            c.inputs_fnv1a ^= 1;
+        }
+    }
+    assert_eq!(fraction(&flipped), recorded);
+}

@@ -612,7 +612,55 @@ impl PathSpec {
 mod tests {
     use super::*;
 
+    /// Every kind of path, then (indices 6-8) the second line, the circle (1.5 laps) and the
+    /// unbounded line again with acceleration limits.
     fn all_kinds() -> Vec<PathSpec> {
+        let mut kinds = plain_kinds();
+        let mut circle = with_ramp(kinds[3].clone(), 0.5, 0.25);
+        if let PathSpec::Circle { laps, .. } = &mut circle {
+            *laps = Some(1.5);
+        }
+        let ramped = [
+            with_ramp(kinds[1].clone(), 1.0, 0.5),
+            circle,
+            with_ramp(kinds[2].clone(), 0.2, 0.1),
+        ];
+        kinds.extend(ramped);
+        kinds
+    }
+
+    /// `path` at `speed` with the acceleration limit `accel`.
+    fn with_ramp(mut path: PathSpec, speed: f64, accel: f64) -> PathSpec {
+        match &mut path {
+            PathSpec::Hold { .. } => {}
+            PathSpec::Line {
+                speed_mps,
+                accel_mps2,
+                ..
+            }
+            | PathSpec::Circle {
+                speed_mps,
+                accel_mps2,
+                ..
+            }
+            | PathSpec::SquareSwipe {
+                speed_mps,
+                accel_mps2,
+                ..
+            }
+            | PathSpec::Waypoints {
+                speed_mps,
+                accel_mps2,
+                ..
+            } => {
+                *speed_mps = speed;
+                *accel_mps2 = Some(accel);
+            }
+        }
+        path
+    }
+
+    fn plain_kinds() -> Vec<PathSpec> {
         vec![
             PathSpec::Hold {
                 position: [1.0, 2.0, 1.5],
@@ -667,39 +715,6 @@ mod tests {
                 repeat: true,
                 start_time_s: 0.5,
                 heading_rad: 1.0,
-                yaw_rate_rad_s: 0.0,
-            },
-            // With acceleration limits (indices 6-8).
-            PathSpec::Line {
-                start: [0.0, 0.0, 1.0],
-                end: Some([3.0, 4.0, 1.0]),
-                direction: None,
-                speed_mps: 1.0,
-                accel_mps2: Some(0.5),
-                start_time_s: 1.0,
-                heading_rad: 0.0,
-                yaw_rate_rad_s: 0.1,
-            },
-            PathSpec::Circle {
-                center: [0.5, -0.5, 1.5],
-                radius_m: 1.0,
-                speed_mps: 0.5,
-                accel_mps2: Some(0.25),
-                start_angle_rad: 0.4,
-                clockwise: false,
-                laps: Some(1.5),
-                start_time_s: 2.0,
-                heading_rad: 0.0,
-                yaw_rate_rad_s: 0.0,
-            },
-            PathSpec::Line {
-                start: [0.0, 0.0, 0.0],
-                end: None,
-                direction: Some([1.0, 1.0, 0.0]),
-                speed_mps: 0.2,
-                accel_mps2: Some(0.1),
-                start_time_s: 0.0,
-                heading_rad: 0.0,
                 yaw_rate_rad_s: 0.0,
             },
         ]

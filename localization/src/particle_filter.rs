@@ -271,7 +271,7 @@ impl ParticleFilter {
     }
 
     /// Step 7 of Alg. 4 fused into one chunked pass over the particles (three
-    /// loops per chunk over data in L1, see the comments inside): for
+    /// loops per chunk over data in L1, `kernels::weigh_chunk`): for
     /// particle `i` the quadratic form `quad_i = d^T Q'^{-1} d`,
     /// `d = z_rel - x^[i]` (`z_rel` is the fix less the pending shift), its
     /// weight `w_i = exp(-quad_i / 2)` ([`weight_of_quad`]), written as the
@@ -295,42 +295,9 @@ impl ParticleFilter {
     /// rounding. A NaN `quad` (never expected: the inputs are checked) makes
     /// the sums and the ESS NaN, which the degeneracy test catches.
     fn weigh_fix(&mut self, z_rel: &Vector3<f64>, q_prime_inv: &Matrix3<f64>) -> (f64, f64) {
-        let w = q_prime_inv;
-        let (w00, w01, w02, w11, w12, w22) =
-            (w[(0, 0)], w[(0, 1)], w[(0, 2)], w[(1, 1)], w[(1, 2)], w[(2, 2)]);
-        let z = *z_rel;
+        let form = QuadForm::new(z_rel, q_prime_inv);
         let weigh = |((cum, xs), part): ((&mut [f64], &[Vector3<f64>]), &mut ChunkPartial)| {
-            // The quadratic forms first, in a loop of its own that the
-            // compiler vectorises (no calls, no reduction), then the weights
-            // (vectorised too) and their running sum over the chunk, still in
-            // L1.
-            for (c, x) in cum.iter_mut().zip(xs) {
-                let (dx, dy, dz) = (z.x - x.x, z.y - x.y, z.z - x.z);
-                *c = w00 * dx * dx
-                    + w11 * dy * dy
-                    + w22 * dz * dz
-                    + 2.0 * (w01 * dx * dy + w02 * dx * dz + w12 * dy * dz);
-            }
-            for c in cum.iter_mut() {
-                *c = weight_of_quad(*c);
-            }
-            // The largest weight rides along the running sum (its chain is
-            // as long as the sum's, so it costs nothing); not `f64::max`,
-            // whose NaN handling lengthens it. A NaN weight is skipped here
-            // and makes the sums NaN.
-            let (mut sum, mut sum_sq, mut max_w) = (0.0, 0.0, 0.0);
-            for c in cum.iter_mut() {
-                let w = *c;
-                sum += w;
-                sum_sq += w * w;
-                if w > max_w {
-                    max_w = w;
-                }
-                *c = sum;
-            }
-            part.sum = sum;
-            part.sum_sq = sum_sq;
-            part.min_quad = quad_of_weight(max_w);
+            kernels::weigh_chunk(&form, cum, xs, part);
         };
         if in_parallel(self.particles.len()) {
             self.cumulative
@@ -472,18 +439,12 @@ impl ParticleFilter {
         let a = Matrix3::identity() - k_prime;
         let c = a * self.offset + k_prime * z;
         let (particles, local, starts) = (&self.particles, &self.cumulative, &self.chunk_starts);
-        let l = l_prime;
-        let (l00, l01, l02, l10, l11, l12, l20, l21, l22) = (
-            l[(0, 0)],
-            l[(0, 1)],
-            l[(0, 2)],
-            l[(1, 0)],
-            l[(1, 1)],
-            l[(1, 2)],
-            l[(2, 0)],
-            l[(2, 1)],
-            l[(2, 2)],
-        );
+        let proposal = Proposal {
+            a,
+            c,
+            l: *l_prime,
+            z: *z,
+        };
         let all_normals = &self.normals.chunks;
         type Work<'a> = (usize, (&'a mut [Vector3<f64>], &'a mut ChunkPartial));
         let refill = |(chunk_index, (out, part)): Work<'_>| {
@@ -496,33 +457,7 @@ impl ParticleFilter {
             let normals = &drawn.values;
             let k0 = chunk_index * CHUNK;
             systematic_walk(out, k0, u, step, particles, starts, local);
-            // Then the proposal draw for every slot, without branches.
-            for (slot, n) in out.iter_mut().zip(normals.chunks_exact(3)) {
-                let x = a * *slot + c;
-                let (n0, n1, n2) = (n[0], n[1], n[2]);
-                let x0 = x.x + l00 * n0 + l01 * n1 + l02 * n2;
-                let x1 = x.y + l10 * n0 + l11 * n1 + l12 * n2;
-                let x2 = x.z + l20 * n0 + l21 * n1 + l22 * n2;
-                *slot = Vector3::new(x0, x1, x2);
-            }
-            // Statistics about the fix z (close to the cloud: no
-            // cancellation), in a loop of their own over the chunk (in L1):
-            // fewer live registers in the loop above.
-            let (mut s1, mut s2) = ([0.0f64; 3], [0.0f64; 6]);
-            for x in out.iter() {
-                let (d0, d1, d2) = (x.x - z.x, x.y - z.y, x.z - z.z);
-                s1[0] += d0;
-                s1[1] += d1;
-                s1[2] += d2;
-                s2[0] += d0 * d0;
-                s2[1] += d0 * d1;
-                s2[2] += d0 * d2;
-                s2[3] += d1 * d1;
-                s2[4] += d1 * d2;
-                s2[5] += d2 * d2;
-            }
-            part.s1 = Vector3::from(s1);
-            part.s2 = Matrix3::new(s2[0], s2[1], s2[2], s2[1], s2[3], s2[4], s2[2], s2[4], s2[5]);
+            kernels::draw_chunk(&proposal, out, normals, part);
         };
         let parallel = in_parallel(m);
         if parallel {
@@ -956,6 +891,190 @@ struct ChunkPartial {
     s2: Matrix3<f64>,
 }
 
+/// The fix's quadratic form `d^T W d`, `d = z - x`, of [`ParticleFilter::weigh_fix`]: `z`
+/// and the six distinct entries of the symmetric `W = Q'^{-1}`.
+#[derive(Debug, Clone, Copy)]
+struct QuadForm {
+    z: Vector3<f64>,
+    w: [f64; 6],
+}
+
+impl QuadForm {
+    fn new(z: &Vector3<f64>, w: &Matrix3<f64>) -> Self {
+        Self {
+            z: *z,
+            w: [w[(0, 0)], w[(0, 1)], w[(0, 2)], w[(1, 1)], w[(1, 2)], w[(2, 2)]],
+        }
+    }
+}
+
+/// The optimal-proposal draw of [`ParticleFilter::resample_into_optimal_proposal`]:
+/// `x' = A x + c + L n` for a resampled `x` and standard normals `n`; the statistics are
+/// taken about the fix `z`.
+#[derive(Debug, Clone, Copy)]
+struct Proposal {
+    a: Matrix3<f64>,
+    c: Vector3<f64>,
+    l: Matrix3<f64>,
+    z: Vector3<f64>,
+}
+
+/// The particle filter's vectorised chunk loops, compiled twice: for the build's target
+/// and, on x86-64, with AVX2 (four `f64` lanes instead of SSE2's two), the latter chosen at
+/// run time when the processor has it. Plain multiplies and adds in both (no fused
+/// multiply-add: Rust never contracts `a * b + c`, and FMA is not enabled), so the two give
+/// the same results bit for bit (tested) and a run does not depend on the machine's
+/// vector width. Measured with `examples/pf_cost.rs -- 5000 20` (sequential, min per
+/// update) on the 2-core VM: 91-95 us with the SSE2 loops, 78-82 us with the whole crate
+/// built for `x86-64-v3`; the weights and the proposal draws are the loops that gain (a
+/// fourth each), the ziggurat normals and the systematic walk are scalar code.
+mod kernels {
+    use nalgebra::Vector3;
+
+    use super::{ChunkPartial, Proposal, QuadForm, quad_of_weight, weight_of_quad};
+
+    /// Whether the AVX2 versions run (checked once; `MRL_NO_AVX2` set in the environment
+    /// forces the portable ones, for comparisons).
+    #[cfg(target_arch = "x86_64")]
+    fn use_avx2() -> bool {
+        use std::sync::OnceLock;
+        static AVX2: OnceLock<bool> = OnceLock::new();
+        *AVX2.get_or_init(|| {
+            std::arch::is_x86_feature_detected!("avx2") && std::env::var_os("MRL_NO_AVX2").is_none()
+        })
+    }
+
+    /// Defines `$name` (dispatching) over the portable body `$body`, with an AVX2 copy.
+    macro_rules! dispatched {
+        ($(#[$doc:meta])* fn $name:ident($($arg:ident: $ty:ty),*) => $body:ident, $avx2:ident) => {
+            $(#[$doc])*
+            pub(super) fn $name($($arg: $ty),*) {
+                #[cfg(target_arch = "x86_64")]
+                if use_avx2() {
+                    // SAFETY: `$avx2` only differs from `$body` in being compiled with AVX2
+                    // enabled, and `use_avx2` has checked that this processor has it.
+                    #[allow(unsafe_code)]
+                    unsafe {
+                        return $avx2($($arg),*);
+                    }
+                }
+                $body($($arg),*)
+            }
+
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx2")]
+            fn $avx2($($arg: $ty),*) {
+                $body($($arg),*)
+            }
+        };
+    }
+
+    dispatched! {
+        /// Step 7 of Alg. 4 for one chunk ([`super::ParticleFilter::weigh_fix`]): the
+        /// quadratic forms, the weights as their running sum in `cum`, and the chunk's `Σw`,
+        /// `Σw²` and smallest `quad` in `part`.
+        fn weigh_chunk(form: &QuadForm, cum: &mut [f64], xs: &[Vector3<f64>], part: &mut ChunkPartial)
+            => weigh_chunk_body, weigh_chunk_avx2
+    }
+
+    dispatched! {
+        /// The proposal draw and the statistics for one chunk of resampled particles `out`
+        /// ([`super::ParticleFilter::resample_into_optimal_proposal`]), three normals per
+        /// particle.
+        fn draw_chunk(p: &Proposal, out: &mut [Vector3<f64>], normals: &[f64], part: &mut ChunkPartial)
+            => draw_chunk_body, draw_chunk_avx2
+    }
+
+    /// The portable body of [`weigh_chunk`].
+    #[inline(always)]
+    pub(super) fn weigh_chunk_body(
+        form: &QuadForm,
+        cum: &mut [f64],
+        xs: &[Vector3<f64>],
+        part: &mut ChunkPartial,
+    ) {
+        let [w00, w01, w02, w11, w12, w22] = form.w;
+        let z = form.z;
+        // The quadratic forms first, in a loop of its own that the compiler vectorises (no
+        // calls, no reduction), then the weights (vectorised too) and their running sum
+        // over the chunk, still in L1.
+        for (c, x) in cum.iter_mut().zip(xs) {
+            let (dx, dy, dz) = (z.x - x.x, z.y - x.y, z.z - x.z);
+            *c = w00 * dx * dx
+                + w11 * dy * dy
+                + w22 * dz * dz
+                + 2.0 * (w01 * dx * dy + w02 * dx * dz + w12 * dy * dz);
+        }
+        for c in cum.iter_mut() {
+            *c = weight_of_quad(*c);
+        }
+        // The largest weight rides along the running sum (its chain is as long as the
+        // sum's, so it costs nothing); not `f64::max`, whose NaN handling lengthens it. A
+        // NaN weight is skipped here and makes the sums NaN.
+        let (mut sum, mut sum_sq, mut max_w) = (0.0, 0.0, 0.0);
+        for c in cum.iter_mut() {
+            let w = *c;
+            sum += w;
+            sum_sq += w * w;
+            if w > max_w {
+                max_w = w;
+            }
+            *c = sum;
+        }
+        part.sum = sum;
+        part.sum_sq = sum_sq;
+        part.min_quad = quad_of_weight(max_w);
+    }
+
+    /// The portable body of [`draw_chunk`].
+    #[inline(always)]
+    pub(super) fn draw_chunk_body(
+        p: &Proposal,
+        out: &mut [Vector3<f64>],
+        normals: &[f64],
+        part: &mut ChunkPartial,
+    ) {
+        let (a, c, l, z) = (p.a, p.c, p.l, p.z);
+        let (l00, l01, l02, l10, l11, l12, l20, l21, l22) = (
+            l[(0, 0)],
+            l[(0, 1)],
+            l[(0, 2)],
+            l[(1, 0)],
+            l[(1, 1)],
+            l[(1, 2)],
+            l[(2, 0)],
+            l[(2, 1)],
+            l[(2, 2)],
+        );
+        // The proposal draw for every slot, without branches.
+        for (slot, n) in out.iter_mut().zip(normals.chunks_exact(3)) {
+            let x = a * *slot + c;
+            let (n0, n1, n2) = (n[0], n[1], n[2]);
+            let x0 = x.x + l00 * n0 + l01 * n1 + l02 * n2;
+            let x1 = x.y + l10 * n0 + l11 * n1 + l12 * n2;
+            let x2 = x.z + l20 * n0 + l21 * n1 + l22 * n2;
+            *slot = Vector3::new(x0, x1, x2);
+        }
+        // Statistics about the fix z (close to the cloud: no cancellation), in a loop of
+        // their own over the chunk (in L1): fewer live registers in the loop above.
+        let (mut s1, mut s2) = ([0.0f64; 3], [0.0f64; 6]);
+        for x in out.iter() {
+            let (d0, d1, d2) = (x.x - z.x, x.y - z.y, x.z - z.z);
+            s1[0] += d0;
+            s1[1] += d1;
+            s1[2] += d2;
+            s2[0] += d0 * d0;
+            s2[1] += d0 * d1;
+            s2[2] += d0 * d2;
+            s2[3] += d1 * d1;
+            s2[4] += d1 * d2;
+            s2[5] += d2 * d2;
+        }
+        part.s1 = Vector3::from(s1);
+        part.s2 = nalgebra::Matrix3::new(s2[0], s2[1], s2[2], s2[1], s2[3], s2[4], s2[2], s2[4], s2[5]);
+    }
+}
+
 /// The walk of systematic resampling for the output slots `out`, the first
 /// of them slot `k0`: each slot `k` gets the first source particle whose
 /// cumulative weight ([`cumulative_at`]) reaches the pointer `(u + k) step`.
@@ -1146,6 +1265,70 @@ mod tests {
             worst = worst.max(((got - want) / want).abs());
         }
         assert!(worst < 1e-15, "largest relative error {worst:e}");
+    }
+
+    /// `n` particles spread so that their weights under `form` run from 1 to the clamp of
+    /// `weight_of_quad`, and `3 n` standard normals.
+    fn kernel_inputs(n: usize, seed: u64) -> (Vec<Vector3<f64>>, Vec<f64>) {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        let xs = (0..n)
+            .map(|i| standard_normal3(&mut rng) * (0.05 + 2.0 * i as f64 / n as f64))
+            .collect();
+        let normals = (0..3 * n).map(|_| StandardNormal.sample(&mut rng)).collect();
+        (xs, normals)
+    }
+
+    #[test]
+    fn the_dispatched_kernels_give_the_portable_results_bit_for_bit() {
+        // `kernels::*` take the AVX2 copies on a processor that has AVX2 (as every
+        // x86-64 the project runs on does); the `_body` functions called here are compiled
+        // for the build's baseline target.
+        let w = Matrix3::new(40.0, 3.0, -1.0, 3.0, 25.0, 2.0, -1.0, 2.0, 90.0);
+        let form = QuadForm::new(&Vector3::new(0.02, -0.01, 0.03), &w);
+        let a = Matrix3::new(0.7, 0.01, 0.0, 0.02, 0.65, -0.01, 0.0, 0.03, 0.8);
+        let l = Matrix3::new(0.01, 0.0, 0.0, 0.002, 0.012, 0.0, -0.001, 0.003, 0.02);
+        let proposal = Proposal {
+            a,
+            c: Vector3::new(0.001, -0.002, 0.01),
+            l,
+            z: form.z,
+        };
+        let bits = |p: &ChunkPartial| {
+            let mut b = vec![p.sum.to_bits(), p.sum_sq.to_bits(), p.min_quad.to_bits()];
+            b.extend(p.s1.iter().chain(p.s2.iter()).map(|v| v.to_bits()));
+            b
+        };
+        let mut saw_clamp = false;
+        for (n, seed) in [(CHUNK, 1), (CHUNK - 3, 2), (7, 3), (1, 4)] {
+            let (xs, normals) = kernel_inputs(n, seed);
+            let (mut cum_d, mut cum_p) = (vec![0.0; n], vec![0.0; n]);
+            let (mut part_d, mut part_p) = (ChunkPartial::default(), ChunkPartial::default());
+            kernels::weigh_chunk(&form, &mut cum_d, &xs, &mut part_d);
+            kernels::weigh_chunk_body(&form, &mut cum_p, &xs, &mut part_p);
+            assert!(
+                cum_d.iter().zip(&cum_p).all(|(d, p)| d.to_bits() == p.to_bits()),
+                "weights differ ({n} particles)"
+            );
+            assert_eq!(bits(&part_d), bits(&part_p), "chunk sums differ ({n} particles)");
+            saw_clamp |= xs.iter().any(|x| {
+                let d = form.z - x;
+                (d.transpose() * w * d)[(0, 0)] > 1400.0
+            });
+
+            let (mut out_d, mut out_p) = (xs.clone(), xs);
+            kernels::draw_chunk(&proposal, &mut out_d, &normals, &mut part_d);
+            kernels::draw_chunk_body(&proposal, &mut out_p, &normals, &mut part_p);
+            assert!(
+                out_d
+                    .iter()
+                    .flatten()
+                    .zip(out_p.iter().flatten())
+                    .all(|(d, p)| d.to_bits() == p.to_bits()),
+                "proposal draws differ ({n} particles)"
+            );
+            assert_eq!(bits(&part_d), bits(&part_p), "statistics differ ({n} particles)");
+        }
+        assert!(saw_clamp, "the inputs do not reach the clamp of weight_of_quad");
     }
 
     #[test]

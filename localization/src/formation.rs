@@ -188,11 +188,12 @@ pub struct FormationControllerConfig {
     pub k_omega: f64,
     /// Limit on |omega_C|, rad/s (default 0.5).
     pub max_omega_rad_s: f64,
-    /// Limit on any robot's speed, m/s; all velocities are scaled by the same
-    /// factor so the formation keeps its shape. `None` (the default): no limit.
+    /// Limit on any robot's speed, m/s; the follow velocity and omega_C are
+    /// scaled by the same factor so the formation keeps its shape (see
+    /// `fill_velocities`). `None` (the default): no limit.
     pub max_speed_m_s: Option<f64>,
     /// SM_thres: the angular control starts when the solvability at the
-    /// receiver drops below it (Sec. 8.3; 0.97 as in Sec. 7.4).
+    /// receiver drops below it (Sec. 8.3; 0.97 as in Sec. 7.2, Fig. 7.17).
     pub solvability_threshold: f64,
     /// The angular control stops once |psi_e| is below this, rad (hysteresis
     /// the thesis does not specify; default 0.02).
@@ -348,7 +349,19 @@ pub struct FormationController {
     /// psi_target (absolute, rad) of the max-solvability rule while a rotation
     /// is in progress; `None` otherwise.
     target_heading_rad: Option<f64>,
+    /// The sign of the rotation in progress (+1 counter-clockwise, -1
+    /// clockwise; 0 when none): see [`REVERSAL_MARGIN_RAD`].
+    turn_sign: f64,
 }
+
+/// While a rotation is in progress and its psi_e lies within this of ±pi
+/// (the target about half a turn away), psi_e keeps the rotation's sign: the
+/// wrap of Eq. (8.12) would otherwise flip omega_C between `+max` and `-max`
+/// from one step to the next on estimate noise alone (a UAV 1.4 m away with
+/// 5 cm of error moves psi_u by about 0.036 rad, more than one step of a
+/// 0.5 rad/s turn at 20 Hz). Not in the thesis, which does not discuss the
+/// target behind the formation.
+pub const REVERSAL_MARGIN_RAD: f64 = 0.2;
 
 impl FormationController {
     /// A controller with a validated config.
@@ -358,6 +371,7 @@ impl FormationController {
             config,
             rotating: false,
             target_heading_rad: None,
+            turn_sign: 0.0,
         })
     }
 
@@ -402,7 +416,9 @@ impl FormationController {
     ///   below `solvability_threshold` a heading correction starts; it lasts
     ///   until `|psi_e| < angle_tolerance_rad`. `omega_C = k_omega psi_e`,
     ///   clipped to `max_omega_rad_s`. If the UAV is above p_C (l_Cu ~ 0), the
-    ///   face-receiver rule has no direction and psi_e = 0.
+    ///   face-receiver rule has no direction and psi_e = 0. Within
+    ///   [`REVERSAL_MARGIN_RAD`] of half a turn psi_e keeps the rotation's sign
+    ///   (and is reported beyond ±pi then).
     /// - Max-solvability target lock: when a rotation starts, the target
     ///   `psi_target = psi_C + best_rotation` is locked and every step uses
     ///   `psi_e = wrap(psi_target - psi_C)`. The search still runs each step;
@@ -479,6 +495,13 @@ impl FormationController {
                         wrap_angle(target - psi_c_rad)
                     }
                 };
+                // Half a turn away: keep turning the way the rotation goes.
+                if self.turn_sign != 0.0
+                    && psi_e_rad.abs() > PI - REVERSAL_MARGIN_RAD
+                    && psi_e_rad.signum() != self.turn_sign
+                {
+                    psi_e_rad += self.turn_sign * TAU;
+                }
                 if psi_e_rad.abs() < cfg.angle_tolerance_rad {
                     self.rotating = false;
                 }
@@ -495,20 +518,10 @@ impl FormationController {
         } else {
             0.0
         };
+        self.turn_sign = if omega != 0.0 { omega.signum() } else { 0.0 };
 
         // Eq. (8.11), then one common scale for the speed limit.
-        let mut fastest: f64 = 0.0;
-        for (v, p) in velocities_out.iter_mut().zip(robots) {
-            *v = v_xy + rotation_velocity(&p.xy(), &center, omega, cfg.dt_s);
-            fastest = fastest.max(v.norm());
-        }
-        let scale = match cfg.max_speed_m_s {
-            Some(limit) if fastest > limit => limit / fastest,
-            _ => 1.0,
-        };
-        if scale < 1.0 {
-            velocities_out.iter_mut().for_each(|v| *v *= scale);
-        }
+        let scale = fill_velocities(velocities_out, robots, &center, v_xy, omega, cfg);
         let u_xy = v_xy * scale;
         Ok(FormationStatus {
             center,
@@ -522,6 +535,54 @@ impl FormationController {
             angular_active,
         })
     }
+}
+
+/// Eq. (8.11) for every robot, `v_i = s v_xy + (R(s omega dt) - I)(p_i - p_C) / dt`,
+/// with the largest `s <= 1` that keeps every robot within `max_speed_m_s`
+/// (`s = 1` without a limit); returns `s`. Scaling `v_xy` and `omega` (not
+/// the summed velocities) keeps the formation's shape: the rotation part stays
+/// the exact chord of a circle about the centre, where scaled chords would
+/// cut inside it and shrink the formation a little at every limited step. The
+/// chord is not linear in `omega` (its length nor its direction, the
+/// half-step angle), so `s` comes from fixed-point steps
+/// `s <- s limit / fastest(s)` until the fastest robot is within 1e-13 of the
+/// limit (each step cuts the error by a factor of about `omega dt`); a last
+/// remaining overshoot is scaled away uniformly.
+fn fill_velocities(
+    velocities_out: &mut [Vector2<f64>],
+    robots: &[Vector3<f64>],
+    center: &Vector2<f64>,
+    v_xy: Vector2<f64>,
+    omega: f64,
+    cfg: &FormationControllerConfig,
+) -> f64 {
+    let fill = |out: &mut [Vector2<f64>], s: f64| {
+        let mut fastest: f64 = 0.0;
+        for (v, p) in out.iter_mut().zip(robots) {
+            *v = s * v_xy + rotation_velocity(&p.xy(), center, s * omega, cfg.dt_s);
+            fastest = fastest.max(v.norm());
+        }
+        fastest
+    };
+    let mut fastest = fill(velocities_out, 1.0);
+    let Some(limit) = cfg.max_speed_m_s else {
+        return 1.0;
+    };
+    if fastest <= limit {
+        return 1.0;
+    }
+    let mut scale = 1.0;
+    for _ in 0..8 {
+        if (fastest - limit).abs() <= 1e-13 * limit {
+            break;
+        }
+        scale = (scale * limit / fastest).min(1.0);
+        fastest = fill(velocities_out, scale);
+    }
+    if fastest > limit {
+        velocities_out.iter_mut().for_each(|v| *v *= limit / fastest);
+    }
+    scale
 }
 
 /// Non-finite solvability counts as 0 (unsolvable).
@@ -564,6 +625,15 @@ fn best_rotation(solvability: &impl RotationSolvability, samples: usize, s_now: 
 mod tests {
     use super::*;
 
+    /// A 1 m-based triangle whose heading psi_C is +y.
+    fn triangle() -> [Vector3<f64>; 3] {
+        [
+            Vector3::new(0.0, 0.0, 0.0),
+            Vector3::new(1.0, 0.0, 0.0),
+            Vector3::new(0.5, -0.8, 0.0),
+        ]
+    }
+
     #[test]
     fn wrap_angle_maps_into_half_open_interval() {
         for (a, w) in [
@@ -580,11 +650,7 @@ mod tests {
 
     #[test]
     fn heading_is_perpendicular_to_v12_away_from_robot_3_in_the_init_frame() {
-        let robots = [
-            Vector3::new(0.0, 0.0, 0.0),
-            Vector3::new(1.0, 0.0, 0.0),
-            Vector3::new(0.5, -0.8, 0.0),
-        ];
+        let robots = triangle();
         let psi = formation_heading(&robots).unwrap();
         assert!((psi - PI / 2.0).abs() < 1e-12, "psi_C = {psi}");
         let same = [robots[0], robots[0], robots[2]];
@@ -619,11 +685,7 @@ mod tests {
 
     #[test]
     fn max_solvability_target_moves_only_by_more_than_the_margin() {
-        let robots = [
-            Vector3::new(0.0, 0.0, 0.0),
-            Vector3::new(1.0, 0.0, 0.0),
-            Vector3::new(0.5, -0.8, 0.0),
-        ];
+        let robots = triangle();
         let psi_c = formation_heading(&robots).unwrap();
         let receiver = Vector3::new(0.5, 3.0, 1.0);
         let cfg = FormationControllerConfig {
@@ -672,6 +734,77 @@ mod tests {
         );
         assert_eq!(ctl.target_heading_rad(), None);
         assert!(!ctl.is_rotating());
+    }
+
+    #[test]
+    fn a_uav_behind_the_formation_does_not_flip_the_turn_on_noise() {
+        // psi_u alternates 0.01 rad either side of psi_C + pi: the wrap of Eq.
+        // (8.12) alone would flip omega_C between +max and -max every step.
+        let robots = triangle();
+        let psi_c = formation_heading(&robots).unwrap();
+        let center = formation_center(&robots).unwrap();
+        let cfg = FormationControllerConfig {
+            mode: ControlMode::Angular,
+            heading_rule: HeadingRule::FaceReceiver,
+            ..Default::default()
+        };
+        let mut ctl = FormationController::new(cfg.clone()).unwrap();
+        let mut signs = Vec::new();
+        for k in 0..10 {
+            let psi_u = psi_c + PI + if k % 2 == 0 { 0.01 } else { -0.01 };
+            let receiver = Vector3::new(center.x + 1.4 * psi_u.cos(), center.y + 1.4 * psi_u.sin(), 1.0);
+            let status = ctl.control(&robots, &receiver, &|_: f64| 0.5).unwrap().status;
+            assert!(status.angular_active);
+            signs.push(status.u_c.z.signum());
+        }
+        assert!(signs.iter().all(|s| *s == signs[0]), "omega_C signs {signs:?}");
+        // Once the turn has stopped, a UAV on the other side starts it the other way.
+        let mut ctl = FormationController::new(cfg).unwrap();
+        let psi_u = psi_c - PI / 2.0;
+        let receiver = Vector3::new(center.x + 1.4 * psi_u.cos(), center.y + 1.4 * psi_u.sin(), 1.0);
+        let status = ctl.control(&robots, &receiver, &|_: f64| 0.5).unwrap().status;
+        assert_eq!(status.u_c.z.signum(), -1.0);
+    }
+
+    #[test]
+    fn the_speed_limit_keeps_the_formation_shape() {
+        // 200 steps of a limited rotation (no follow term): the sides stay as they were.
+        let mut robots = triangle();
+        let sides =
+            |r: &[Vector3<f64>; 3]| [(r[1] - r[0]).norm(), (r[2] - r[0]).norm(), (r[2] - r[1]).norm()];
+        let before = sides(&robots);
+        let cfg = FormationControllerConfig {
+            mode: ControlMode::Angular,
+            heading_rule: HeadingRule::MaxSolvability,
+            max_speed_m_s: Some(0.1),
+            solvability_threshold: 0.99,
+            angle_tolerance_rad: 1e-6,
+            ..Default::default()
+        };
+        let dt_s = cfg.dt_s;
+        let mut ctl = FormationController::new(cfg).unwrap();
+        let receiver = Vector3::new(0.5, 3.0, 1.0);
+        let mut limited = 0;
+        for _ in 0..200 {
+            // Best after half a turn: the formation keeps rotating at the limit.
+            let cmd = ctl
+                .control(&robots, &receiver, &|r: f64| {
+                    0.5 + 0.4 * (wrap_angle(r - PI) / 2.0).cos()
+                })
+                .unwrap();
+            let fastest = cmd.velocities_m_s.iter().map(|v| v.norm()).fold(0.0, f64::max);
+            assert!(fastest <= 0.1 * (1.0 + 1e-15), "fastest robot {fastest} m/s");
+            limited += usize::from(fastest > 0.1 * (1.0 - 1e-9));
+            for (p, v) in robots.iter_mut().zip(&cmd.velocities_m_s) {
+                p.x += v.x * dt_s;
+                p.y += v.y * dt_s;
+            }
+        }
+        assert!(limited > 100, "only {limited} steps at the limit");
+        let after = sides(&robots);
+        for (b, a) in before.iter().zip(after) {
+            assert!((a - b).abs() < 1e-9, "side {b} -> {a}");
+        }
     }
 
     #[test]

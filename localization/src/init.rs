@@ -59,13 +59,15 @@ impl SideLengths {
                 l23_m: c,
             });
         }
-        // Heron's formula in the stable (sorted) form.
-        let mut s = [a, b, c];
+        // Heron's formula in the stable (sorted) form, on the sides divided by
+        // the longest so that no product over- or underflows (sides of 1e-170
+        // or 1e160 m would give 0/0 or inf/inf).
+        let mut s = [a / longest, b / longest, c / longest];
         s.sort_unstable_by(f64::total_cmp);
         let [z, y, x] = s; // x >= y >= z
         let product = (x + (y + z)) * (z - (x - y)) * (z + (x - y)) * (x + (y - z));
-        let area_m2 = 0.25 * product.max(0.0).sqrt();
-        let relative = area_m2 / (longest * longest);
+        let relative = 0.25 * product.max(0.0).sqrt();
+        let area_m2 = relative * longest * longest;
         if relative < 1e-9 {
             return Err(LocalizationError::Collinear { area_m2, relative });
         }
@@ -84,8 +86,11 @@ impl SideLengths {
 pub fn positions_from_sides(sides: &SideLengths) -> Result<[Vector3<f64>; 3]> {
     sides.validate()?;
     let SideLengths { l12_m, l13_m, l23_m } = *sides;
-    let cos_theta =
-        ((l12_m * l12_m + l13_m * l13_m - l23_m * l23_m) / (2.0 * l12_m * l13_m)).clamp(-1.0, 1.0);
+    // The law of cosines on the sides divided by the longest (no over- or
+    // underflow; the angle does not depend on the scale).
+    let longest = l12_m.max(l13_m).max(l23_m);
+    let (a, b, c) = (l12_m / longest, l13_m / longest, l23_m / longest);
+    let cos_theta = ((a * a + b * b - c * c) / (2.0 * a * b)).clamp(-1.0, 1.0);
     let sin_theta = (1.0 - cos_theta * cos_theta).max(0.0).sqrt();
     Ok([
         Vector3::zeros(),
@@ -141,6 +146,33 @@ mod tests {
         .unwrap();
         let want = Vector3::new(1.0, -(3.0_f64).sqrt(), 0.0);
         assert!((p[2] - want).norm() < 1e-12, "p3 = {}, expected {want}", p[2]);
+    }
+
+    #[test]
+    fn extreme_scales_give_the_scaled_triangle_not_nan() {
+        let unit = positions_from_sides(&SideLengths {
+            l12_m: 0.98,
+            l13_m: 0.92,
+            l23_m: 0.95,
+        })
+        .unwrap();
+        for scale in [1e-170, 1e160] {
+            let p = positions_from_sides(&SideLengths {
+                l12_m: 0.98 * scale,
+                l13_m: 0.92 * scale,
+                l23_m: 0.95 * scale,
+            })
+            .unwrap();
+            for (q, u) in p.iter().zip(&unit) {
+                for (qc, uc) in q.iter().zip(u.iter()) {
+                    assert!(qc.is_finite(), "scale {scale}: {q:?}");
+                    assert!(
+                        (qc / scale - uc).abs() < 1e-12,
+                        "scale {scale}: {q:?} against {u:?}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

@@ -539,7 +539,9 @@ fn combined_mode_adds_follow_and_rotation_and_none_mode_stays_still() {
 }
 
 #[test]
-fn speed_limit_scales_every_robot_by_the_same_factor() {
+fn speed_limit_scales_the_follow_velocity_and_omega_by_the_same_factor() {
+    // One factor s on v_xy and on omega_C (Eq. 8.11), not on the summed velocities: the
+    // rotation part stays the exact chord about the centre, so the shape is kept.
     let robots = ch10_formation_at(Vector2::new(0.0, 0.0), 0.0);
     let receiver = Vector3::new(3.0, 4.0, 2.0);
     let mut free = FormationController::new(FormationControllerConfig::default()).unwrap();
@@ -553,9 +555,13 @@ fn speed_limit_scales_every_robot_by_the_same_factor() {
     let b = limited.control(&robots, &receiver, &low).unwrap();
     let fastest = b.velocities_m_s.iter().map(|v| v.norm()).fold(0.0, f64::max);
     assert!((fastest - 0.1).abs() < 1e-12, "fastest robot {fastest} m/s");
-    let ratio = b.velocities_m_s[0].norm() / a.velocities_m_s[0].norm();
-    for (va, vb) in a.velocities_m_s.iter().zip(&b.velocities_m_s) {
-        assert!((vb - va * ratio).norm() < 1e-12, "{vb} is not {ratio} x {va}");
+    let s = b.status.u_c.z / a.status.u_c.z;
+    assert!(s > 0.0 && s < 1.0, "scale {s}");
+    assert!((b.status.u_c.xy() - s * a.status.u_c.xy()).norm() < 1e-15);
+    let center = formation_center(&robots).unwrap();
+    for (p, vb) in robots.iter().zip(&b.velocities_m_s) {
+        let expected = s * a.status.u_c.xy() + rotation_velocity(&p.xy(), &center, b.status.u_c.z, 0.05);
+        assert!((vb - expected).norm() < 1e-12, "{vb} is not {expected}");
     }
 }
 

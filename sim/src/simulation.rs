@@ -26,7 +26,9 @@ const MRL_START_WAIT_NS: i64 = 1_000_000_000;
 const FLOOR_HALF_EXTENT_M: f64 = 200.0;
 
 /// Eq. (7.20) for a formation turned by `rotation_rad` about its centre: the
-/// best `exact` solvability over all triads at `receiver`.
+/// best `exact` solvability over all triads at `receiver`. The robots move to
+/// their turned positions without yawing (Sec. 8.3: the OWMR do not rotate), so
+/// each keeps its position covariance as it is in the world frame.
 fn best_solvability_after_rotation(
     stations: &[Vector3<f64>],
     covariances: &[Matrix3<f64>],
@@ -47,11 +49,7 @@ fn best_solvability_after_rotation(
             let [a, b, c] = triad.indices();
             let t = TriadUncertainty::new(
                 [turned[a], turned[b], turned[c]],
-                [
-                    rotation * covariances[a] * rotation.transpose(),
-                    rotation * covariances[b] * rotation.transpose(),
-                    rotation * covariances[c] * rotation.transpose(),
-                ],
+                [covariances[a], covariances[b], covariances[c]],
                 sigma_l,
             )
             .ok()?;

@@ -29,7 +29,9 @@ pub enum LocalizationError {
         pair: (usize, usize),
     },
     /// The Cayley-Menger determinant D(p1,p2,p3,pu) is negative: the receiver
-    /// has no real height above the base plane (Eq. 3.15).
+    /// has no real height above the base plane: the radicand of Eq. (3.8) is
+    /// negative (the spheres meet in pairs but share no point; not one of
+    /// Alg. 2's checks, which the thesis does not make).
     #[error("no real height: D(p1,p2,p3,pu) = {cm_det:.3e} < 0")]
     NoRealHeight {
         /// The Cayley-Menger determinant.

@@ -8,7 +8,11 @@
 //! measurements exist:
 //!
 //! * a trilateration fix `z_t` (Eq. 5.6, 3.16) with its covariance `Q_t`
-//!   (Eq. 6.1), observed through `H_t = [I 0]` (Eq. 5.8);
+//!   (Eq. 6.1), observed through `H_t = [I 0]` (Eq. 5.8). The thesis' Ch. 5
+//!   (around Alg. 3) says the opposite, "Q_t is constant but R_t propagates
+//!   from p_i and l_iu"; its Ch. 6 names the propagated covariance Q_t, which
+//!   is the consistent reading: `Q_t` comes from Eq. 6.1 at every fix and
+//!   `R_t` is the process noise of Eq. 10.7;
 //! * individual camera ranges `l_iu` to stations `p_i` (Ch. 4.3), observed
 //!   through `h(x) = |p - p_i|` ([`RangeMeasurement`]).
 //!
@@ -164,7 +168,7 @@ impl Default for GateConfig {
     }
 }
 
-/// Largest number of degrees of freedom the gate has a threshold for.
+/// Largest number of degrees of freedom whose gate threshold is precomputed.
 pub const MAX_GATE_DOF: usize = 16;
 
 /// A chi-square gate on the normalised innovation squared
@@ -179,7 +183,7 @@ pub struct ChiSquareGate {
 
 impl ChiSquareGate {
     /// Precomputes the thresholds (statrs `ChiSquared::inverse_cdf`) for 1 to
-    /// [`MAX_GATE_DOF`] degrees of freedom. `probability` must lie in (0, 1];
+    /// [`MAX_GATE_DOF`] degrees of freedom (others are computed when asked for). `probability` must lie in (0, 1];
     /// 1 gives infinite thresholds (no gating).
     pub fn new(config: &GateConfig) -> Result<Self, LocalizationError> {
         let p = config.probability;
@@ -213,13 +217,16 @@ impl ChiSquareGate {
         self.probability
     }
 
-    /// The NIS threshold for `dof` degrees of freedom (1 to [`MAX_GATE_DOF`];
-    /// other values give infinity, i.e. no gating).
+    /// The NIS threshold for `dof` degrees of freedom: precomputed for 1 to
+    /// [`MAX_GATE_DOF`], computed here beyond (more ranges in one update than
+    /// the formation of the thesis has); infinite for `dof` 0 or an open gate.
     pub fn threshold(&self, dof: usize) -> f64 {
         if (1..=MAX_GATE_DOF).contains(&dof) {
             self.thresholds[dof - 1]
-        } else {
+        } else if dof == 0 || self.probability >= 1.0 {
             f64::INFINITY
+        } else {
+            ChiSquared::new(dof as f64).map_or(f64::INFINITY, |chi2| chi2.inverse_cdf(self.probability))
         }
     }
 
@@ -388,8 +395,12 @@ pub struct Estimate {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct UpdateReport {
     /// Normalised innovation squared of the accepted measurements, summed over
-    /// accepted ranges (each computed against the belief it updated, so the sum
-    /// is chi-square with `dof` degrees of freedom for a consistent filter).
+    /// accepted ranges. The range EKF computes each range's NIS against the
+    /// belief it updated (sequential updates), so its sum is chi-square with
+    /// `dof` degrees of freedom for a consistent filter; the particle filter
+    /// takes every range's NIS against the same predicted belief, so its terms
+    /// are correlated through that prior: their mean is still `dof`, but the
+    /// sum is not chi-square.
     pub nis: f64,
     /// Degrees of freedom of `nis`: 3 for a fix, the number of accepted ranges.
     pub dof: usize,
@@ -698,6 +709,19 @@ mod tests {
         use rand::{RngExt, SeedableRng};
         let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(seed);
         move || rng.random::<f64>() - 0.5
+    }
+
+    #[test]
+    fn gate_thresholds_exist_beyond_the_precomputed_dof() {
+        let gate = ChiSquareGate::new(&GateConfig { probability: 0.999 }).unwrap();
+        for dof in [MAX_GATE_DOF + 1, 40] {
+            let want = ChiSquared::new(dof as f64).unwrap().inverse_cdf(0.999);
+            assert_eq!(gate.threshold(dof), want, "dof {dof}");
+        }
+        assert!(gate.threshold(MAX_GATE_DOF + 1) > gate.threshold(MAX_GATE_DOF));
+        assert_eq!(gate.threshold(0), f64::INFINITY);
+        let open = ChiSquareGate::new(&GateConfig { probability: 1.0 }).unwrap();
+        assert_eq!(open.threshold(MAX_GATE_DOF + 1), f64::INFINITY);
     }
 
     #[test]

@@ -53,6 +53,11 @@ pub const CHUNK: usize = 512;
 /// the update forks (see [`on_awake_pool`]).
 pub const PARALLEL_CHUNKS: usize = 32;
 
+/// Most particles a filter takes: its buffers hold about 90 bytes per
+/// particle, so this is about 0.9 GB (more is refused with an error instead
+/// of failing to allocate).
+pub const MAX_PARTICLES: usize = 10_000_000;
+
 /// How Alg. 4 fills the particle set after resampling.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -190,6 +195,13 @@ impl ParticleFilter {
                 name: "particles",
                 value: config.particles as f64,
                 reason: "need at least 2 particles",
+            });
+        }
+        if config.particles > MAX_PARTICLES {
+            return Err(LocalizationError::InvalidParameter {
+                name: "particles",
+                value: config.particles as f64,
+                reason: "at most 10 million particles (about 90 bytes each)",
             });
         }
         let m = config.particles;
@@ -1329,6 +1341,26 @@ mod tests {
             assert_eq!(bits(&part_d), bits(&part_p), "statistics differ ({n} particles)");
         }
         assert!(saw_clamp, "the inputs do not reach the clamp of weight_of_quad");
+    }
+
+    #[test]
+    fn particle_counts_outside_2_to_max_are_refused() {
+        for particles in [0, 1, MAX_PARTICLES + 1, usize::MAX] {
+            let config = ParticleFilterConfig {
+                particles,
+                ..Default::default()
+            };
+            assert!(
+                matches!(
+                    ParticleFilter::new(config, &start(), 1),
+                    Err(LocalizationError::InvalidParameter {
+                        name: "particles",
+                        ..
+                    })
+                ),
+                "{particles} particles accepted"
+            );
+        }
     }
 
     #[test]

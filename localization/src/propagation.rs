@@ -62,8 +62,10 @@ pub fn propagate_covariance_checked(
 }
 
 /// Checks `Q_Sigma`: all entries finite, range variances and the diagonals of the
-/// station covariances non-negative. (Full semi-definiteness of the station blocks is
-/// checked where it is cheap, in [`trilaterate_with_covariance`].)
+/// station covariances non-negative. (Semi-definiteness of the station blocks is
+/// checked only along each line of sight, `w_i^T Sigma_pi w_i >= 0`, in
+/// [`trilaterate_with_covariance`]: only that quadratic form enters `Q_t`, so `Q_t`
+/// stays positive semi-definite even for a block indefinite in other directions.)
 pub fn validate(q: &StationCovariances) -> Result<(), LocalizationError> {
     if !q.stations.iter().all(|m| m.iter().all(|v| v.is_finite())) {
         return Err(LocalizationError::NonFinite {
@@ -137,7 +139,9 @@ pub fn trilaterate_with_covariance(
 
 /// Eq. (6.8): `DOP = log(1 / |det U|)` with `U` the matrix whose rows are the unit
 /// lines of sight `(p_u - p_i) / l_iu`. The thesis writes `log`; this is the natural
-/// logarithm. `|det U| <= 1`, so `DOP >= 0`; it is 0 for three orthogonal lines of sight.
+/// logarithm, as `log` is in the Matlab its simulations ran in (Sec. 9), and the base
+/// matters: the DOP threshold 3 of Sec. 9.1 means `|det U| < 0.050` in base e but
+/// `< 0.001` in base 10. `|det U| <= 1`, so `DOP >= 0`; it is 0 for three orthogonal lines of sight.
 ///
 /// Errors: [`LocalizationError::NonFinite`] on non-finite input,
 /// [`LocalizationError::IllConditioned`] when the receiver sits on a station or
@@ -382,6 +386,9 @@ mod tests {
                 covariance_from_sigmas(&Vector3::new(0.06, 0.06, 0.0), 120f64.to_radians()),
                 covariance_from_sigmas(&Vector3::new(0.08, 0.06, 0.0), 30f64.to_radians()),
             ],
+            // Fig. 6.5 lists Sigma_l = [0.025, 0.045, 0.02] without squaring it (it squares
+            // the station sigmas): read as standard deviations, as the camera error of
+            // about 0.05 m (Ch. 4.3) suggests.
             range_var_m2: [0.025f64.powi(2), 0.045f64.powi(2), 0.02f64.powi(2)],
         };
         (s, q)

@@ -369,7 +369,8 @@ pub enum TriadPolicy {
 
 /// When no triad of the order is below the DOP threshold, the selector moves
 /// to the lowest-DOP triad only if it beats the current one by this much (DOP
-/// is a natural log, Eq. 6.8, so 0.05 is a 5 % smaller Jacobian volume). The
+/// is `-ln |det U|`, Eq. 6.8, so 0.05 lower is a `|det U|` about 5 % larger,
+/// an error volume `|det U^-1|` about 5 % smaller). The
 /// thesis says nothing about this case; without a margin two triads of nearly
 /// equal DOP (f123 and f124 both at 2.20 at x = -10 m in linear_five, were the
 /// threshold lower) would swap at the 100 Hz step rate on noise alone.

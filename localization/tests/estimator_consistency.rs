@@ -29,14 +29,25 @@ const DT_S: f64 = 0.01;
 const SIGMA_L_M: f64 = 0.05;
 /// Station position standard deviation per axis, m.
 const SIGMA_STATION_M: f64 = 0.01;
-/// Monte Carlo runs of the NEES tests.
-const SEEDS: u64 = 200;
-/// First seed of the NEES tests' runs. The band is a 95 % band, so some bases of 200 seeds fall
-/// outside it: over the seven bases 0, 200, 400, 10000, 20000, 30000 and 40000 the hover test's
-/// mean NEES is 2.81-3.11 for the EKF (mean of the seven 2.96) and 2.82-3.55 for the range EKF
-/// (mean 3.14: about 5 % overconfident, the linearised range model; base 0 alone gives 3.55),
-/// and at 50, 150, 600 and 1200 steps from base 0 the range EKF gives 3.00, 3.12, 3.00, 2.83.
-const SEED_BASE: u64 = 10_000;
+/// Monte Carlo runs of the NEES tests, seeds `0..SEEDS`.
+///
+/// Measured with 1000 seeds from bases 0 / 1000 / 2000 (hover; the circle is within 0.02):
+/// mean final NEES of the EKF 3.026 / 3.072 / 2.902, of the particle filter 3.090 / 3.140 /
+/// 2.972, of the range EKF 3.252 / 2.935 / 2.954. With 200 seeds from a base chosen so that the
+/// 95 % bands held (session 7 and before), bases 0-40000 gave 2.81-3.11 (EKF) and 2.82-3.55
+/// (range EKF): a 95 % band over six tests fails one of them for about one base in four even
+/// for consistent filters, so the tests now use 1000 seeds from 0 and [`BAND_CONFIDENCE`].
+const SEEDS: u64 = 1000;
+
+/// Two-sided confidence of the NEES and NIS bands.
+const BAND_CONFIDENCE: f64 = 0.99;
+
+/// How much larger than the chi-square band's upper end the range EKF's mean NEES may be: its
+/// update linearises `|p - p_i|` (and the station errors along the line of sight), which makes
+/// it slightly overconfident, with heavier tails than chi-square (the 1000-seed means above
+/// spread more than the band's width: 2.94-3.25). 1.10 lets through the measured 3.25 against
+/// the band's 3.20 and fails a filter 10 % more overconfident than that.
+const RANGE_EKF_OVERCONFIDENCE: f64 = 1.10;
 
 /// The formation of Ch. 10 (sides 0.98, 0.92, 0.95 m), centroid at the
 /// origin, cameras 0.3 m above the floor.
@@ -126,6 +137,9 @@ struct Outcome {
     trilateration_failures: usize,
     final_position: Vector3<f64>,
     final_error: Vector3<f64>,
+    /// Sum of the accepted updates' NIS and of their degrees of freedom.
+    nis_sum: f64,
+    nis_dof: usize,
 }
 
 fn normal3(rng: &mut Xoshiro256PlusPlus, sigma: f64) -> Vector3<f64> {
@@ -275,7 +289,11 @@ fn run_with(
         };
         out.updates += 1;
         match result {
-            Ok(report) => out.gated += report.rejected,
+            Ok(report) => {
+                out.gated += report.rejected;
+                out.nis_sum += report.nis;
+                out.nis_dof += report.dof;
+            }
             Err(LocalizationError::Gated { .. }) => out.gated += 1,
             Err(e) => panic!("update failed: {e}"),
         }
@@ -294,14 +312,31 @@ fn run_with(
     out
 }
 
-/// Two-sided 95 % band of the mean of `n` independent chi-square(`dof`)
+/// Two-sided [`BAND_CONFIDENCE`] band of the mean of `n` independent chi-square(`dof`)
 /// variables: `n * mean` is chi-square(`n dof`).
 fn mean_chi2_band(n: u64, dof: u64) -> (f64, f64) {
     let chi2 = ChiSquared::new((n * dof) as f64).unwrap();
+    let tail = (1.0 - BAND_CONFIDENCE) / 2.0;
     (
-        chi2.inverse_cdf(0.025) / n as f64,
-        chi2.inverse_cdf(0.975) / n as f64,
+        chi2.inverse_cdf(tail) / n as f64,
+        chi2.inverse_cdf(1.0 - tail) / n as f64,
     )
+}
+
+/// Two-sided [`BAND_CONFIDENCE`] band of the mean of `n` independent NIS values of `dof`
+/// degrees of freedom that passed the gate at `gate_probability`: chi-square(`dof`)
+/// truncated at the gate's threshold `t` (the gated ones are not counted). Its moments are
+/// `E[X | X <= t] = dof F_{dof+2}(t) / F_dof(t)` and `E[X^2 | X <= t] = dof (dof + 2)
+/// F_{dof+4}(t) / F_dof(t)`; the band is the normal approximation (n is large).
+fn mean_gated_nis_band(n: usize, dof: u64, gate_probability: f64) -> (f64, f64) {
+    let f = |k: u64, x: f64| ChiSquared::new(k as f64).unwrap().cdf(x);
+    let t = ChiSquared::new(dof as f64).unwrap().inverse_cdf(gate_probability);
+    let k = dof as f64;
+    let mean = k * f(dof + 2, t) / f(dof, t);
+    let var = k * (k + 2.0) * f(dof + 4, t) / f(dof, t) - mean * mean;
+    let z = statrs::distribution::Normal::standard().inverse_cdf(1.0 - (1.0 - BAND_CONFIDENCE) / 2.0);
+    let half = z * (var / n as f64).sqrt();
+    (mean - half, mean + half)
 }
 
 /// A scenario whose truth follows the filters' process model exactly, with a
@@ -323,54 +358,70 @@ fn consistent(motion: Motion) -> Scenario {
     }
 }
 
-fn assert_mean_nees_in_band(kind: Kind, motion: Motion) {
+/// The mean final NEES over [`SEEDS`] runs lies in the chi-square band (for the range EKF, up
+/// to [`RANGE_EKF_OVERCONFIDENCE`] above it), and the mean NIS of every accepted update of those
+/// runs in the band of the gated chi-square: a wrong innovation covariance fails the second
+/// even where the NEES passes.
+fn assert_nees_and_nis_in_bands(kind: Kind, motion: Motion) {
     let scenario = consistent(motion);
-    let outcomes: Vec<_> = (SEED_BASE..SEED_BASE + SEEDS)
-        .map(|s| run(kind, &scenario, s))
-        .collect();
+    let outcomes: Vec<_> = (0..SEEDS).map(|s| run(kind, &scenario, s)).collect();
     let mean = outcomes.iter().map(|o| o.final_nees).sum::<f64>() / SEEDS as f64;
-    let (lo, hi) = mean_chi2_band(SEEDS, 3);
+    let (lo, mut hi) = mean_chi2_band(SEEDS, 3);
+    if kind == Kind::RangeEkf {
+        hi *= RANGE_EKF_OVERCONFIDENCE;
+    }
     let failures: usize = outcomes.iter().map(|o| o.trilateration_failures).sum();
     let gated: usize = outcomes.iter().map(|o| o.gated).sum();
     let updates: usize = outcomes.iter().map(|o| o.updates).sum();
+    // A fix update's NIS has 3 dof; the range EKF's is the sum of one 1-dof NIS per range.
+    let nis_dof_each: u64 = if kind == Kind::RangeEkf { 1 } else { 3 };
+    let nis_sum: f64 = outcomes.iter().map(|o| o.nis_sum).sum();
+    let nis_samples = outcomes.iter().map(|o| o.nis_dof).sum::<usize>() / nis_dof_each as usize;
+    let mean_nis = nis_sum / nis_samples as f64;
+    let (nis_lo, nis_hi) = mean_gated_nis_band(nis_samples, nis_dof_each, GateConfig::default().probability);
     println!(
-        "{kind:?} {motion:?}: mean NEES {mean:.3}, 95 % band [{lo:.3}, {hi:.3}], \
+        "{kind:?} {motion:?}: mean NEES {mean:.3}, band [{lo:.3}, {hi:.3}]; mean NIS {mean_nis:.4} \
+         ({nis_dof_each} dof, {nis_samples} values), band [{nis_lo:.4}, {nis_hi:.4}]; \
          {gated}/{updates} gated, {failures} trilateration failures"
     );
     assert!(
         (lo..=hi).contains(&mean),
         "{kind:?} {motion:?}: mean NEES over {SEEDS} seeds {mean:.3} outside [{lo:.3}, {hi:.3}]"
     );
+    assert!(
+        (nis_lo..=nis_hi).contains(&mean_nis),
+        "{kind:?} {motion:?}: mean NIS {mean_nis:.4} outside [{nis_lo:.4}, {nis_hi:.4}]"
+    );
 }
 
 #[test]
-fn ekf_mean_nees_lies_in_chi_square_band_hovering() {
-    assert_mean_nees_in_band(Kind::Ekf, Motion::Hover);
+fn ekf_nees_and_nis_lie_in_chi_square_bands_hovering() {
+    assert_nees_and_nis_in_bands(Kind::Ekf, Motion::Hover);
 }
 
 #[test]
-fn ekf_mean_nees_lies_in_chi_square_band_on_circle() {
-    assert_mean_nees_in_band(Kind::Ekf, Motion::Circle);
+fn ekf_nees_and_nis_lie_in_chi_square_bands_on_circle() {
+    assert_nees_and_nis_in_bands(Kind::Ekf, Motion::Circle);
 }
 
 #[test]
-fn pf_mean_nees_lies_in_chi_square_band_hovering() {
-    assert_mean_nees_in_band(Kind::Pf, Motion::Hover);
+fn pf_nees_and_nis_lie_in_chi_square_bands_hovering() {
+    assert_nees_and_nis_in_bands(Kind::Pf, Motion::Hover);
 }
 
 #[test]
-fn pf_mean_nees_lies_in_chi_square_band_on_circle() {
-    assert_mean_nees_in_band(Kind::Pf, Motion::Circle);
+fn pf_nees_and_nis_lie_in_chi_square_bands_on_circle() {
+    assert_nees_and_nis_in_bands(Kind::Pf, Motion::Circle);
 }
 
 #[test]
-fn range_ekf_mean_nees_lies_in_chi_square_band_hovering() {
-    assert_mean_nees_in_band(Kind::RangeEkf, Motion::Hover);
+fn range_ekf_nees_and_nis_lie_in_chi_square_bands_hovering() {
+    assert_nees_and_nis_in_bands(Kind::RangeEkf, Motion::Hover);
 }
 
 #[test]
-fn range_ekf_mean_nees_lies_in_chi_square_band_on_circle() {
-    assert_mean_nees_in_band(Kind::RangeEkf, Motion::Circle);
+fn range_ekf_nees_and_nis_lie_in_chi_square_bands_on_circle() {
+    assert_nees_and_nis_in_bands(Kind::RangeEkf, Motion::Circle);
 }
 
 /// Thesis defaults (σ_R = 0.05, 100 Hz fixes), a target exactly on its path,
@@ -717,9 +768,7 @@ fn trilaterated_fixes_bias_the_fix_based_filters_in_height_but_not_the_range_ekf
         (Kind::RangeEkf, FixSource::Trilaterated),
     ] {
         scenario.fixes = fixes;
-        let outcomes: Vec<_> = (SEED_BASE..SEED_BASE + SEEDS)
-            .map(|s| run(kind, &scenario, s))
-            .collect();
+        let outcomes: Vec<_> = (0..SEEDS).map(|s| run(kind, &scenario, s)).collect();
         let n = SEEDS as f64;
         let mean_z = outcomes.iter().map(|o| o.final_error.z).sum::<f64>() / n;
         let var_z = outcomes

@@ -202,5 +202,5 @@ fn zero_noise_gives_the_deterministic_answer() {
         assert_eq!(sm, 1.0, "{m} without noise above the plane: {sm}");
     }
     // pair_probability is the deterministic sphere test without noise.
-    assert_eq!(pair_probability(1.0, 1.0, 3.0, 0.0, 0.0), 0.0);
+    assert_eq!(pair_probability(1.0, 1.0, 3.0, 0.0, 0.0).unwrap(), 0.0);
 }

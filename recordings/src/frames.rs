@@ -229,14 +229,14 @@ pub struct RangeInput {
     pub measured_t_ns: i64,
 }
 
-/// Failed trilateration attempts of one MRL step, by kind (Eq. 3.12-3.15).
+/// Failed trilateration attempts of one MRL step, by kind (Eq. 3.8, 3.12-3.14).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct FixFailureCounts {
     /// Collinear stations (Eq. 3.12).
     pub collinear: u32,
     /// Two range spheres do not meet (Eq. 3.13-3.14).
     pub no_intersection: u32,
-    /// No real height above the base plane (Eq. 3.15).
+    /// No real height above the base plane (the radicand of Eq. 3.8 negative).
     pub no_real_height: u32,
     /// Any other error.
     pub other: u32,
@@ -474,7 +474,7 @@ pub struct MetricsFrame {
     pub robots: Vec<RobotMetrics>,
     /// Dilution of precision of the chosen triad at the estimate (Eq. 6.8).
     pub dop: Option<f64>,
-    /// Spherical error probable of `Q_t` (Eq. 6.9-6.10), m.
+    /// Spherical error probable of `Q_t` (Eq. 6.9), m.
     pub sep_m: Option<f64>,
     /// Solvability of the chosen triad at the estimate (Ch. 7), in [0, 1].
     pub solvability: Option<f64>,

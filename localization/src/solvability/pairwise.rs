@@ -6,7 +6,7 @@ use nalgebra::Vector3;
 
 use super::gauss::norm_cdf;
 use super::noise::{PAIRS, TriadUncertainty, finish};
-use crate::Result;
+use crate::{LocalizationError, Result};
 
 /// Beyond this many sigmas `Phi(-x)` is below 1e-17 and is skipped.
 const TAIL_SIGMAS: f64 = 8.5;
@@ -36,7 +36,28 @@ const TAIL_SIGMAS: f64 = 8.5;
 /// station.
 /// The swap of `r` and `R` in Alg. 5 is not needed: the formula is symmetric.
 /// With zero sigmas it is 1 when `g >= 0` and 0 otherwise.
-pub fn pair_probability(mu_r: f64, mu_big_r: f64, mu_d: f64, sigma_r: f64, sigma_d: f64) -> f64 {
+///
+/// Errors: [`LocalizationError::NonFinite`] for a NaN or infinite input,
+/// [`LocalizationError::InvalidParameter`] for a negative sigma (a NaN mean
+/// would otherwise count no failure and read as "certainly solvable").
+pub fn pair_probability(mu_r: f64, mu_big_r: f64, mu_d: f64, sigma_r: f64, sigma_d: f64) -> Result<f64> {
+    if [mu_r, mu_big_r, mu_d, sigma_r, sigma_d]
+        .iter()
+        .any(|v| !v.is_finite())
+    {
+        return Err(LocalizationError::NonFinite {
+            what: "pair_probability input",
+        });
+    }
+    for (name, sigma) in [("sigma_r", sigma_r), ("sigma_d", sigma_d)] {
+        if sigma < 0.0 {
+            return Err(LocalizationError::InvalidParameter {
+                name,
+                value: sigma,
+                reason: "a standard deviation must not be negative",
+            });
+        }
+    }
     let means = [
         mu_r + mu_big_r - mu_d,
         mu_d - mu_r + mu_big_r,
@@ -45,7 +66,7 @@ pub fn pair_probability(mu_r: f64, mu_big_r: f64, mu_d: f64, sigma_r: f64, sigma
     let s = (2.0 * sigma_r * sigma_r + sigma_d * sigma_d).sqrt();
     if s == 0.0 {
         let solvable = means.iter().filter(|m| **m < 0.0).count() % 2 == 0;
-        return if solvable { 1.0 } else { 0.0 };
+        return Ok(if solvable { 1.0 } else { 0.0 });
     }
     let mut fail = 0.0;
     for m in means {
@@ -54,7 +75,7 @@ pub fn pair_probability(mu_r: f64, mu_big_r: f64, mu_d: f64, sigma_r: f64, sigma
             fail += norm_cdf(-x);
         }
     }
-    (1.0 - fail).clamp(0.0, 1.0)
+    Ok((1.0 - fail).clamp(0.0, 1.0))
 }
 
 /// Eq. (7.19): `SM_abc(p_u) = min(F_ab, F_ac, F_bc)`, the thesis' closed-form
@@ -77,7 +98,7 @@ pub fn solvability_pairwise(triad: &TriadUncertainty, receiver: &Vector3<f64>) -
     let sd = triad.side_sigma_m();
     let mut sm = 1.0f64;
     for (a, &(i, j)) in PAIRS.iter().enumerate() {
-        sm = sm.min(pair_probability(l[i], l[j], triad.side[a], triad.sigma_l, sd[a]));
+        sm = sm.min(pair_probability(l[i], l[j], triad.side[a], triad.sigma_l, sd[a])?);
     }
     finish(sm)
 }
@@ -112,7 +133,7 @@ mod tests {
                 }
             }
             let mc = ok as f64 / n as f64;
-            let closed = pair_probability(mu_r, mu_big_r, mu_d, sr, sd);
+            let closed = pair_probability(mu_r, mu_big_r, mu_d, sr, sd).unwrap();
             assert!(
                 (mc - closed).abs() < 0.004,
                 "({mu_r},{mu_big_r},{mu_d}): mc {mc}, closed {closed}"
@@ -141,7 +162,7 @@ mod tests {
                 ok += usize::from(g >= 0.0);
             }
             let mc = ok as f64 / n as f64;
-            let closed = pair_probability(mu_r, 3.0, 3.0, sr, sd);
+            let closed = pair_probability(mu_r, 3.0, 3.0, sr, sd).unwrap();
             eprintln!("mu_r {mu_r}: closed {closed:.4}, mc {mc:.4}");
             assert!((closed - closed_want).abs() < 0.002, "closed {closed}");
             assert!(mc > closed + 0.15, "mu_r {mu_r}: mc {mc} closed {closed}");
@@ -150,14 +171,34 @@ mod tests {
 
     #[test]
     fn pair_probability_is_one_half_for_tangent_spheres() {
-        let p = pair_probability(1.0, 2.0, 3.0, 0.1, 0.1);
+        let p = pair_probability(1.0, 2.0, 3.0, 0.1, 0.1).unwrap();
         assert!((p - 0.5).abs() < 1e-7, "tangent: {p}");
     }
 
     #[test]
+    fn pair_probability_rejects_non_finite_means_and_negative_sigmas() {
+        assert!(matches!(
+            pair_probability(f64::NAN, 1.0, 1.0, 0.1, 0.1),
+            Err(LocalizationError::NonFinite { .. })
+        ));
+        assert!(matches!(
+            pair_probability(1.0, 1.0, f64::INFINITY, 0.1, 0.1),
+            Err(LocalizationError::NonFinite { .. })
+        ));
+        assert!(matches!(
+            pair_probability(1.0, 1.0, 1.5, -0.1, 0.1),
+            Err(LocalizationError::InvalidParameter { name: "sigma_r", .. })
+        ));
+        assert!(matches!(
+            pair_probability(1.0, 1.0, 1.5, 0.1, -0.1),
+            Err(LocalizationError::InvalidParameter { name: "sigma_d", .. })
+        ));
+    }
+
+    #[test]
     fn zero_noise_pair_probability_is_the_deterministic_test() {
-        assert_eq!(pair_probability(1.0, 1.0, 1.5, 0.0, 0.0), 1.0);
-        assert_eq!(pair_probability(1.0, 1.0, 2.5, 0.0, 0.0), 0.0);
-        assert_eq!(pair_probability(3.0, 1.0, 1.5, 0.0, 0.0), 0.0);
+        assert_eq!(pair_probability(1.0, 1.0, 1.5, 0.0, 0.0).unwrap(), 1.0);
+        assert_eq!(pair_probability(1.0, 1.0, 2.5, 0.0, 0.0).unwrap(), 0.0);
+        assert_eq!(pair_probability(3.0, 1.0, 1.5, 0.0, 0.0).unwrap(), 0.0);
     }
 }

@@ -95,7 +95,7 @@ pub enum FixFailureKind {
     Collinear,
     /// Two range spheres do not meet (Eq. 3.13-3.14).
     NoIntersection,
-    /// No real height above the base plane (Eq. 3.15).
+    /// No real height above the base plane (the radicand of Eq. 3.8 negative).
     NoRealHeight,
     /// Anything else (vertical base plane, ill-conditioned Jacobian, bad
     /// covariance, ...).

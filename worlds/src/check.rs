@@ -127,14 +127,6 @@ pub(crate) fn all_finite(path: &FieldPath, values: &[f64]) -> Check {
         .try_for_each(|(i, v)| finite(&path.index(i), *v))
 }
 
-/// Every element of `values` must be finite and >= 0.
-pub(crate) fn all_non_negative(path: &FieldPath, values: &[f64]) -> Check {
-    values
-        .iter()
-        .enumerate()
-        .try_for_each(|(i, v)| non_negative(&path.index(i), *v))
-}
-
 /// A rate in Hz that the fixed physics step can keep exactly: positive, at most the physics
 /// rate, and a whole number of physics steps per period (so schedules never drift).
 pub(crate) fn step_rate(path: &FieldPath, rate_hz: f64, physics_step_s: f64) -> Check {

@@ -16,7 +16,7 @@ pub enum Segment {
 /// Style (one for every message): table keys joined by `.`, array elements as `[n]` with `n`
 /// **1-based** in file order, like the thesis numbers robots and wheels from 1. So
 /// `robot[2].geometry.wheel_radius_m` is the key `wheel_radius_m` in the table `geometry` of the
-/// second `[[robot]]` table of the file (whatever its `id`), and `corridor[1].centreline_m[3]`
+/// second `[[robot]]` table of the file (the robot with `id = 2`), and `corridor[1].centreline_m[3]`
 /// is the third point of the first corridor. Keys that are not bare TOML keys are quoted
 /// (`world."a b"`). The empty path, the document itself, prints as `(top level)`.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]

@@ -29,7 +29,7 @@ pub use field_path::{FieldPath, Segment};
 pub use floor::{Floor, FrictionPatch, MU_MAX};
 pub use formation::{FormationSpec, MIN_RELATIVE_HEIGHT, THESIS_SIDES_M};
 pub use formation_control::{DEFAULT_FORMATION_RATE_HZ, FormationControl};
-pub use localization::{Estimator, Localization};
+pub use localization::{Estimator, Localization, MRL_POSE_HISTORY_LEN};
 pub use quadrotor::{Feedback, GRAVITY_M_S2, Pose3, QuadrotorSpec};
 pub use recording::Recording;
 pub use robot::{Chassis, PATH_START_TOLERANCE_M, PathFrame, Pose2, RobotSpec, THESIS_ROBOT_SPEED_MPS};

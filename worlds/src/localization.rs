@@ -12,6 +12,7 @@
 
 use std::fmt;
 
+use ::localization::particle_filter::MAX_PARTICLES;
 use ::localization::triad::{Triad, TriadPolicy, TriadSelector, triad_count};
 use serde::Deserialize;
 use serde::de::value::{MapAccessDeserializer, StrDeserializer};
@@ -19,6 +20,11 @@ use serde::de::{self, DeserializeSeed, Deserializer, MapAccess, Visitor};
 
 use crate::check::{self, Check};
 use crate::field_path::FieldPath;
+
+/// Robot poses the simulator's MRL node keeps per robot (`sim`'s `MrlConfig::pose_history_len`,
+/// default `DEFAULT_POSE_HISTORY_LEN`): `range_window_s` may span at most
+/// `MRL_POSE_HISTORY_LEN - 1` robot-loop periods (0.63 s at 100 Hz).
+pub const MRL_POSE_HISTORY_LEN: usize = 64;
 
 /// One MRL estimator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Deserialize)]
@@ -122,10 +128,13 @@ impl Localization {
             ));
         }
         check::step_rate(&path.key("rate_hz"), self.rate_hz, physics_step_s)?;
-        if self.estimators.contains(&Estimator::Pf) && self.particles < 10 {
+        // The particle filter refuses more than MAX_PARTICLES (memory).
+        if self.estimators.contains(&Estimator::Pf)
+            && (self.particles < 10 || self.particles as usize > MAX_PARTICLES)
+        {
             return Err(check::out_of_range(
                 path.key("particles"),
-                format!("must be at least 10, got {}", self.particles),
+                format!("must be in [10, {MAX_PARTICLES}], got {}", self.particles),
             ));
         }
         check::positive(&path.key("sigma_r"), self.sigma_r)?;

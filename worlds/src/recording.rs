@@ -17,7 +17,8 @@ pub struct Recording {
     pub output_dir: String,
     /// Rate of pose, estimate and command frames \[Hz\]. Default 50.
     pub state_rate_hz: f64,
-    /// Rate of LRF scans (at most the LRF's rate) \[Hz\]. Default 10.
+    /// Highest rate at which each robot's fresh LRF scans are recorded \[Hz\]; at or above the
+    /// LRF's `rate_hz` every scan is (a larger value is harmless). Default 10.
     pub scan_rate_hz: f64,
     /// Rate of solvability maps \[Hz\]. Default 2 ("refreshed at a few Hz").
     pub map_rate_hz: f64,

@@ -1,7 +1,10 @@
 //! `[[robot]]`: one omnidirectional ground robot (OWMR): start pose, nominal geometry, true
 //! deviations, drive train, encoder, chassis and reference path.
 
-use robots::{EncoderParams, MotorParams, OmniGeometry, PathSpec, PidGains, UmbCorrection, WheelDeviations};
+use robots::{
+    EncoderParams, MotorParams, Odometry, OmniGeometry, OmniKinematics, PathSpec, PidGains, UmbCorrection,
+    WheelDeviations,
+};
 use serde::Deserialize;
 
 use crate::check::{self, Check};
@@ -101,7 +104,8 @@ pub enum PathFrame {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RobotSpec {
-    /// Robot number, 1-based as in the thesis (`OWMR_1`, ...). Unique in the world.
+    /// Robot number, 1-based as in the thesis (`OWMR_1`, ...): its position in the file (the
+    /// first `[[robot]]` has id 1), so that triad numbers and `[formation]` mean the same robot.
     pub id: u32,
     /// Start pose as written; `None` when `[formation]` places this robot (ids 1-3).
     #[serde(default)]
@@ -245,6 +249,28 @@ impl RobotSpec {
         robots_check("motor", self.motor.validate())?;
         robots_check("pid", self.pid.validate())?;
         robots_check("encoder", self.encoder.validate())?;
+        // The simulator also builds the true robot (nominal geometry with the deviations) and
+        // the odometry's calibrated kinematics (with the UMB correction); each must be
+        // invertible, which the nominal geometry alone does not guarantee.
+        let singular = |key: &str, what: &str, result: Result<(), robots::RobotsError>| {
+            result.map_err(|e| match e {
+                robots::RobotsError::SingularGeometry { det } => check::inconsistent(
+                    path.key(key),
+                    format!("{what} (the geometry with these factors) has a singular wheel matrix, |det| = {det:e}"),
+                ),
+                other => check::from_robots(&path.key(key), other),
+            })
+        };
+        singular(
+            "deviations",
+            "the true robot",
+            OmniKinematics::with_deviations(&self.geometry, &self.deviations).map(|_| ()),
+        )?;
+        singular(
+            "umb_correction",
+            "the kinematics the odometry uses",
+            Odometry::new(&self.geometry, &self.encoder, &self.umb_correction).map(|_| ()),
+        )?;
         self.chassis.validate(&path.key("chassis"))?;
         self.wheel_contact.validate(&path.key("wheel_contact"))?;
         crate::path::validate_path(&path.key("path"), &self.path, duration_s)

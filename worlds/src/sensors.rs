@@ -1,7 +1,9 @@
 //! `[sensors]`: the wheel encoders' noise (`[sensors.encoder]`), the laser range finder
 //! (`[sensors.lrf]`) and the upward range camera (`[sensors.camera]`), shared by all robots.
 
-use robots::OdometryNoise;
+use robots::robot_ekf::RobotEkfConfig;
+use robots::scan_match::ScanMatchConfig;
+use robots::{OdometryNoise, RobotsError};
 use serde::Deserialize;
 
 use crate::check::{self, Check};
@@ -20,6 +22,10 @@ pub struct Sensors {
 }
 
 /// `[sensors.encoder]`: noise of the odometry built from the encoders (Eq. 4.22-4.23).
+///
+/// `sigma` also configures every robot's EKF ([`RobotEkfConfig::with_odometry_noise`]):
+/// `sigma_r` is its process noise whether `noise` is on or off, and must be positive (see
+/// [`EncoderSensor::robot_ekf_config`]).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EncoderSensor {
@@ -28,6 +34,51 @@ pub struct EncoderSensor {
     pub noise: bool,
     /// `sigma_R^n` (Eq. 4.22) and `sigma_Q^n` (Eq. 4.23), as the robots' EKF uses them.
     pub sigma: OdometryNoise,
+}
+
+impl EncoderSensor {
+    /// The configuration of each robot's EKF (Eq. 4.24-4.34) with these sigmas: `sigma_r` as the
+    /// wheel-speed process noise `M_t` (Eq. 4.22), `sigma_q` as `Q^n` (Eq. 4.23, read only when
+    /// the odometry pose is fused, which the simulator never does), the rest the defaults.
+    pub fn robot_ekf_config(&self) -> RobotEkfConfig {
+        RobotEkfConfig::with_odometry_noise(&self.sigma)
+    }
+
+    /// The robot EKF's own check of the sigmas ([`RobotEkfConfig::validate`], which `mrl run`
+    /// applies to every robot), its field names turned back into this table's keys.
+    ///
+    /// It wants every sigma > 0, also with `noise = false`: the EKF's prediction
+    /// `Sigma = G Sigma G^T + V M_t V^T` only stays positive definite for any measurement
+    /// covariance because `M_t = diag(sigma_r^2)` is, and the odometry drifts without the white
+    /// noise too (slip, UMB residuals, wheel contact), so `sigma_r` is the EKF's belief about its
+    /// odometry, not a switch for the simulated noise.
+    fn validate_for_robot_ekf(&self, path: &FieldPath) -> Check {
+        let Err(error) = self.robot_ekf_config().validate() else {
+            return Ok(());
+        };
+        let RobotsError::InvalidParameter { field, message } = &error else {
+            return Err(check::inconsistent(path.clone(), error.to_string()));
+        };
+        let (key, why) = if let Some(index) = field.strip_prefix("wheel_speed_sigma_mps") {
+            (
+                format!("sigma_r{index}"),
+                "sigma_r is also each robot EKF's process noise (Eq. 4.22), which keeps its pose \
+                 covariance positive definite, so it is needed with noise = false too",
+            )
+        } else if let Some(index) = field.strip_prefix("odometry_pose_sigma") {
+            (
+                format!("sigma_q{index}"),
+                "the robot EKF's configuration requires it, although it has no effect on a run \
+                 (no world fuses the odometry pose, Eq. 4.32)",
+            )
+        } else {
+            return Err(check::inconsistent(path.clone(), error.to_string()));
+        };
+        Err(check::out_of_range(
+            path.join_zero_based(&key),
+            format!("{message}: {why}"),
+        ))
+    }
 }
 
 impl Default for EncoderSensor {
@@ -80,6 +131,17 @@ impl Default for LrfSensor {
 }
 
 impl LrfSensor {
+    /// The configuration of the scan matcher (`robots::scan_match`) that every robot fusing this
+    /// LRF runs against the walls, as the simulator builds it: this LRF's beam noise and longest
+    /// range, the matcher's defaults otherwise (its own 0.02 m shortest range among them).
+    pub fn scan_match_config(&self) -> ScanMatchConfig {
+        ScanMatchConfig {
+            range_sigma_m: self.range_sigma_m,
+            max_range_m: self.max_range_m,
+            ..ScanMatchConfig::default()
+        }
+    }
+
     /// Number of beams per scan: `floor(fov / resolution) + 1` (both ends included).
     pub fn beam_count(&self) -> usize {
         // Values are validated to be finite and positive, so the cast is exact and small.
@@ -132,10 +194,12 @@ impl Default for CameraSensor {
 
 impl Sensors {
     pub(crate) fn validate(&self, path: &FieldPath, physics_step_s: f64) -> Check {
+        let sigma = path.key("encoder").key("sigma");
         self.encoder
             .sigma
             .validate()
-            .map_err(|e| check::from_robots(&path.key("encoder").key("sigma"), e))?;
+            .map_err(|e| check::from_robots(&sigma, e))?;
+        self.encoder.validate_for_robot_ekf(&sigma)?;
 
         let lrf = &self.lrf;
         let p = path.key("lrf");

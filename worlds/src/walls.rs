@@ -62,6 +62,19 @@ impl WallSegment {
         (ap - ab * t).norm()
     }
 
+    /// The box's four faces seen from above, as the LRF's scan matcher gets them
+    /// ([`robots::scan_match::Segment::box_faces`]): two of length + thickness along the
+    /// centreline, two of the thickness across it.
+    pub fn faces(&self) -> [robots::scan_match::Segment; 4] {
+        let (start, end) = (v(self.start_m), v(self.end_m));
+        let along = end - start;
+        let half_extents = Vector2::new(
+            along.norm() * 0.5 + self.thickness_m * 0.5,
+            self.thickness_m * 0.5,
+        );
+        robots::scan_match::Segment::box_faces((start + end) * 0.5, half_extents, along.y.atan2(along.x))
+    }
+
     pub(crate) fn validate(&self, path: &FieldPath) -> Check {
         check::all_finite(&path.key("start_m"), &self.start_m)?;
         check::all_finite(&path.key("end_m"), &self.end_m)?;

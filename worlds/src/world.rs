@@ -3,6 +3,8 @@
 
 use std::path::Path;
 
+use robots::RobotsError;
+use robots::scan_match::{ScanMatcher, Segment};
 use serde::Deserialize;
 
 use crate::check::{self, Check, Issue};
@@ -12,7 +14,7 @@ use crate::field_path::FieldPath;
 use crate::floor::Floor;
 use crate::formation::FormationSpec;
 use crate::formation_control::FormationControl;
-use crate::localization::Localization;
+use crate::localization::{Localization, MRL_POSE_HISTORY_LEN};
 use crate::quadrotor::{Feedback, QuadrotorSpec};
 use crate::recording::Recording;
 use crate::robot::{Pose2, RobotSpec};
@@ -57,6 +59,14 @@ fn default_physics_step() -> f64 {
 
 fn default_robot_loop() -> f64 {
     100.0
+}
+
+/// A wall segment with the table it comes from (`wall[k]` or `corridor[k]`) and that table's
+/// thickness key.
+struct NamedWall {
+    source: FieldPath,
+    thickness_key: &'static str,
+    segment: WallSegment,
 }
 
 /// A validated world file. Build it with [`World::from_file`] or [`World::from_str`]; every
@@ -176,6 +186,7 @@ impl World {
         }
         self.check_overlaps()?;
         self.check_paths_clear_of_walls()?;
+        self.check_scan_matcher()?;
         self.check_needs()
     }
 
@@ -198,15 +209,26 @@ impl World {
         Ok(s.physics_step_s)
     }
 
+    /// Robot ids must be 1, 2, ..., n in file order: triads (`f123`, the numbers of a
+    /// `[localization.triad]` order, Table 9.1) and the MRL's stations number the robots by their
+    /// position in the file, while `[formation]` places robots 1-3 by `id`; with ids equal to
+    /// positions both mean the same robot.
     fn check_robot_ids(&self) -> Check {
-        for (j, robot) in self.robots.iter().enumerate() {
-            if let Some(i) = self.robots[..j].iter().position(|r| r.id == robot.id) {
+        for (k, robot) in self.robots.iter().enumerate() {
+            let expected = k + 1;
+            if robot.id as usize != expected {
+                let duplicate = self.robots[..k]
+                    .iter()
+                    .position(|r| r.id == robot.id)
+                    .map(|i| format!(" (robot[{}] already has id {})", i + 1, robot.id))
+                    .unwrap_or_default();
                 return Err(check::inconsistent(
-                    FieldPath::root().key("robot").index(j).key("id"),
+                    FieldPath::root().key("robot").index(k).key("id"),
                     format!(
-                        "id {} is already used by robot[{}]; robot ids must be unique",
-                        robot.id,
-                        i + 1
+                        "must be {expected}, got {}{duplicate}: robot ids are 1, 2, ..., n in file \
+                         order, because triads like f123 (and [localization.triad] order numbers) \
+                         are numbered by file order while [formation] places robots by id",
+                        robot.id
                     ),
                 ));
             }
@@ -297,14 +319,17 @@ impl World {
             }
             let r = b.chassis.radius_m;
             let p = b.start_pose;
-            for (name, w) in self.named_walls() {
+            for NamedWall {
+                source, segment: w, ..
+            } in self.named_walls()
+            {
                 let d = w.centreline_distance_m(p.x_m, p.y_m);
                 if d < r + w.thickness_m / 2.0 {
                     return Err(check::inconsistent(
                         self.pose_path(j),
                         format!(
                             "robot {} starts at ({:.3}, {:.3}) m, {d:.3} m from the centreline of \
-                             {name}: its chassis (radius {r} m) is inside the wall",
+                             {source}: its chassis (radius {r} m) is inside the wall",
                             b.id, p.x_m, p.y_m
                         ),
                     ));
@@ -314,17 +339,25 @@ impl World {
         Ok(())
     }
 
-    /// Every wall with the name error messages give it (`wall[k]`, `corridor[k]`).
-    fn named_walls(&self) -> Vec<(String, WallSegment)> {
-        let mut walls: Vec<(String, WallSegment)> = self
+    /// Every wall segment, in [`World::wall_segments`] order, with where it comes from.
+    fn named_walls(&self) -> Vec<NamedWall> {
+        let mut walls: Vec<NamedWall> = self
             .walls
             .iter()
             .enumerate()
-            .map(|(k, w)| (format!("wall[{}]", k + 1), *w))
+            .map(|(k, w)| NamedWall {
+                source: FieldPath::root().key("wall").index(k),
+                thickness_key: "thickness_m",
+                segment: *w,
+            })
             .collect();
         for (k, corridor) in self.corridors.iter().enumerate() {
             for w in corridor.wall_segments().unwrap_or_default() {
-                walls.push((format!("corridor[{}]", k + 1), w));
+                walls.push(NamedWall {
+                    source: FieldPath::root().key("corridor").index(k),
+                    thickness_key: "wall_thickness_m",
+                    segment: w,
+                });
             }
         }
         walls
@@ -350,14 +383,17 @@ impl World {
             for k in 0..=steps {
                 let t_s = (k as f64 * PATH_CHECK_STEP_S).min(end_s);
                 let p = path.sample(t_s).position;
-                for (name, w) in &walls {
+                for NamedWall {
+                    source, segment: w, ..
+                } in &walls
+                {
                     let d = w.centreline_distance_m(p.x, p.y);
                     if d < r + w.thickness_m / 2.0 {
                         return Err(check::inconsistent(
                             FieldPath::root().key("robot").index(i).key("path"),
                             format!(
                                 "robot {} reaches ({:.3}, {:.3}) m at t = {t_s:.2} s, {d:.3} m from \
-                                 the centreline of {name}: its chassis (radius {r} m) would be \
+                                 the centreline of {source}: its chassis (radius {r} m) would be \
                                  inside the wall",
                                 robot.id, p.x, p.y
                             ),
@@ -367,6 +403,62 @@ impl World {
             }
         }
         Ok(())
+    }
+
+    /// What the simulator builds for every robot that fuses its LRF (`lrf = true`, the LRF
+    /// enabled) in a world with walls: the `robots` scan matcher with
+    /// [`crate::LrfSensor::scan_match_config`] on every wall's [`WallSegment::faces`]. Its own
+    /// check (`ScanMatcher::new`, which `mrl run` applies) decides; its field names are turned
+    /// into the world's keys.
+    fn check_scan_matcher(&self) -> Check {
+        let lrf = &self.sensors.lrf;
+        let walls = self.named_walls();
+        if !lrf.enabled || walls.is_empty() || !self.robots.iter().any(|r| r.lrf) {
+            return Ok(());
+        }
+        let faces: Vec<Segment> = walls.iter().flat_map(|w| w.segment.faces()).collect();
+        let config = lrf.scan_match_config();
+        let Err(error) = ScanMatcher::new(config.clone(), &faces) else {
+            return Ok(());
+        };
+        let lrf_path = FieldPath::root().key("sensors").key("lrf");
+        let matcher = "the scan matcher of every robot that fuses its LRF in a world with walls";
+        let RobotsError::InvalidParameter { field, message } = &error else {
+            return Err(check::inconsistent(
+                lrf_path,
+                format!("{matcher} refuses it: {error}"),
+            ));
+        };
+        let wall = field
+            .strip_prefix("walls[")
+            .and_then(|rest| rest.strip_suffix(']'))
+            .and_then(|i| i.parse::<usize>().ok())
+            .and_then(|face| walls.get(face / 4));
+        Err(match (field.as_str(), wall) {
+            ("range_sigma_m", _) => check::out_of_range(
+                lrf_path.key(field),
+                format!(
+                    "{message}: {matcher} weighs the beams by it (exact beams, 0, need the LRF off, \
+                     no walls or lrf = false on every robot)"
+                ),
+            ),
+            ("min_range_m", _) => check::inconsistent(
+                lrf_path.key("max_range_m"),
+                format!(
+                    "must exceed the {} m shortest range of {matcher}, got {}",
+                    config.min_range_m, lrf.max_range_m
+                ),
+            ),
+            (_, Some(w)) => check::out_of_range(
+                w.source.key(w.thickness_key),
+                format!(
+                    "{matcher} gets each wall's four faces, two of them as long as the wall is \
+                     thick ({} m), and refuses them: {message}",
+                    w.segment.thickness_m
+                ),
+            ),
+            _ => check::inconsistent(lrf_path, format!("{matcher} refuses it: {error}")),
+        })
     }
 
     /// What localisation, estimate feedback and formation control need from the rest.
@@ -398,6 +490,20 @@ impl World {
                 ));
             }
             loc.validate_triad(&root.key("localization").key("triad"), self.robots.len())?;
+            // Each range's station is interpolated in the MRL node's history of robot poses; a
+            // window reaching past it would give old ranges the oldest pose kept.
+            let span_s = (MRL_POSE_HISTORY_LEN - 1) as f64 / self.settings.robot_loop_hz;
+            if loc.range_window_s > span_s {
+                return Err(check::inconsistent(
+                    root.key("localization").key("range_window_s"),
+                    format!(
+                        "{} s is longer than the {span_s:.2} s that the MRL node's history of \
+                         {MRL_POSE_HISTORY_LEN} robot poses spans at the {} Hz robot loop \
+                         (world.robot_loop_hz)",
+                        loc.range_window_s, self.settings.robot_loop_hz
+                    ),
+                ));
+            }
         }
         if let Some(quad) = &self.quadrotor
             && quad.feedback == Feedback::Estimate

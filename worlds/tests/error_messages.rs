@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{crate_path, line_of};
+use common::{BASE, assert_names, crate_path, line_of};
 use worlds::{World, WorldError};
 
 /// Loads a bad world that must fail, returning the error and the file's text.
@@ -12,24 +12,6 @@ fn load_bad(name: &str) -> (WorldError, String, String) {
     let text = std::fs::read_to_string(&path).unwrap();
     let err = World::from_file(&path).expect_err("the bad world must be rejected");
     (err, text, path.display().to_string())
-}
-
-/// Asserts the one-line message `FILE:LINE:COL: FIELD: ...`.
-fn assert_names(err: &WorldError, file: &str, line: usize, field: &str) {
-    let msg = err.to_string();
-    println!("message: {msg}");
-    assert!(!msg.contains('\n'), "message must be one line: {msg:?}");
-    let prefix = format!("{file}:{line}:");
-    assert!(
-        msg.starts_with(&prefix),
-        "expected prefix {prefix:?}, got {msg:?}"
-    );
-    assert!(
-        msg.contains(&format!(": {field}: ")),
-        "expected field {field:?} in {msg:?}"
-    );
-    assert_eq!(err.location().map(|l| l.line), Some(line), "{msg}");
-    assert_eq!(err.field(), Some(field), "{msg}");
 }
 
 #[test]
@@ -101,27 +83,6 @@ fn two_robots_on_one_spot_are_inconsistent() {
     assert_names(&err, &file, line, "robot[2].pose");
     assert!(err.to_string().contains("0.000 m apart"), "{err}");
 }
-
-/// A small valid world with three robots and a quadrotor, for inline variations.
-const BASE: &str = r#"[world]
-name = "inline"
-duration_s = 60.0
-
-[formation]
-
-[[robot]]
-id = 1
-
-[[robot]]
-id = 2
-
-[[robot]]
-id = 3
-
-[quadrotor]
-start = { x_m = 0.0, y_m = 0.0, z_m = 1.5 }
-path = { kind = "hold", position = [0.0, 0.0, 1.5] }
-"#;
 
 fn inline_err(text: &str) -> WorldError {
     let err = World::from_str(text, "inline.toml").expect_err("must be rejected");

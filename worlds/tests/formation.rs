@@ -85,9 +85,9 @@ enabled = false
 [formation]
 centre_m = [1.0, 2.0]
 [[robot]]
-id = 2
-[[robot]]
 id = 1
+[[robot]]
+id = 2
 [[robot]]
 id = 3
 [[robot]]

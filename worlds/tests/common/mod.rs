@@ -3,6 +3,8 @@
 
 use std::path::PathBuf;
 
+use worlds::WorldError;
+
 /// Path of a file relative to the crate directory.
 pub fn crate_path(relative: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(relative)
@@ -16,5 +18,44 @@ pub fn line_of(text: &str, needle: &str) -> usize {
         .unwrap_or_else(|| panic!("no line contains {needle:?}"))
 }
 
+/// A small valid world with three robots and a quadrotor, for inline variations.
+pub const BASE: &str = r#"[world]
+name = "inline"
+duration_s = 60.0
+
+[formation]
+
+[[robot]]
+id = 1
+
+[[robot]]
+id = 2
+
+[[robot]]
+id = 3
+
+[quadrotor]
+start = { x_m = 0.0, y_m = 0.0, z_m = 1.5 }
+path = { kind = "hold", position = [0.0, 0.0, 1.5] }
+"#;
+
 /// The shipped world files.
 pub const SHIPPED: [&str; 11] = worlds::SHIPPED_WORLDS;
+
+/// Asserts the one-line message `FILE:LINE:COL: FIELD: ...`.
+pub fn assert_names(err: &WorldError, file: &str, line: usize, field: &str) {
+    let msg = err.to_string();
+    println!("message: {msg}");
+    assert!(!msg.contains('\n'), "message must be one line: {msg:?}");
+    let prefix = format!("{file}:{line}:");
+    assert!(
+        msg.starts_with(&prefix),
+        "expected prefix {prefix:?}, got {msg:?}"
+    );
+    assert!(
+        msg.contains(&format!(": {field}: ")),
+        "expected field {field:?} in {msg:?}"
+    );
+    assert_eq!(err.location().map(|l| l.line), Some(line), "{msg}");
+    assert_eq!(err.field(), Some(field), "{msg}");
+}

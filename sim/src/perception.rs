@@ -3,7 +3,7 @@
 //! range to the tag (Sec. 4.3), each with its own seeded random stream.
 
 use rapier3d::prelude::RigidBodyHandle;
-use robots::scan_match::{ScanMatchConfig, ScanMatcher};
+use robots::scan_match::ScanMatcher;
 use worlds::World;
 
 use crate::SimError;
@@ -55,11 +55,7 @@ impl Perception {
         let fuses_lrf = world.robots.get(index).is_none_or(|spec| spec.lrf);
         let lrf = if world.sensors.lrf.enabled && fuses_lrf && !walls.is_empty() {
             let lrf = Lrf::new(&world.sensors.lrf, nalgebra::Vector3::zeros())?;
-            let config = ScanMatchConfig {
-                range_sigma_m: world.sensors.lrf.range_sigma_m,
-                max_range_m: world.sensors.lrf.max_range_m,
-                ..ScanMatchConfig::default()
-            };
+            let config = world.sensors.lrf.scan_match_config();
             let matcher = ScanMatcher::new(config, &walls).map_err(|e| SimError::Robot {
                 id: robot_id,
                 error: e,

@@ -11,7 +11,7 @@ use nalgebra::Matrix3;
 use nalgebra::{Vector2, Vector3};
 use rand_distr::{Distribution, Normal};
 use rapier3d::prelude::RigidBodyHandle;
-use robots::robot_ekf::{OdometryInput, OdometryModel, RobotEkf, RobotEkfConfig, UpdateOutcome};
+use robots::robot_ekf::{OdometryInput, OdometryModel, RobotEkf, UpdateOutcome};
 use robots::scan_match::ScanMatch;
 use robots::{DcMotor, Encoder, Odometry, OmniKinematics, PathSpec, Pid, counts_vector};
 use worlds::{EncoderSensor, Floor, RobotSpec, WheelContact};
@@ -155,7 +155,7 @@ impl RobotRig {
             ..PlanarState::default()
         };
         let body = physics.add_robot(&start, &shape);
-        let mut ekf_config = RobotEkfConfig::with_odometry_noise(&encoder_sensor.sigma);
+        let mut ekf_config = encoder_sensor.robot_ekf_config();
         ekf_config.lrf_enabled = lrf_enabled;
         let ekf = RobotEkf::new(
             ekf_config,

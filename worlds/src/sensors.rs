@@ -132,11 +132,12 @@ impl Default for LrfSensor {
 
 impl LrfSensor {
     /// The configuration of the scan matcher (`robots::scan_match`) that every robot fusing this
-    /// LRF runs against the walls, as the simulator builds it: this LRF's beam noise and longest
-    /// range, the matcher's defaults otherwise (its own 0.02 m shortest range among them).
+    /// LRF runs against the walls, as the simulator builds it: this LRF's beam noise and its
+    /// shortest and longest ranges, the matcher's defaults otherwise.
     pub fn scan_match_config(&self) -> ScanMatchConfig {
         ScanMatchConfig {
             range_sigma_m: self.range_sigma_m,
+            min_range_m: self.min_range_m,
             max_range_m: self.max_range_m,
             ..ScanMatchConfig::default()
         }

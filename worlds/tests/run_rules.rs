@@ -258,16 +258,15 @@ fn an_exact_lrf_is_refused_where_a_scan_matcher_runs() {
 }
 
 #[test]
-fn an_lrf_range_below_the_scan_matchers_minimum_is_refused() {
-    // `mrl run`: "robot 1: invalid parameter `min_range_m`: must be in [0, max_range_m), got 0.02".
+fn the_scan_matcher_takes_the_lrfs_own_shortest_range() {
+    // The matcher used to keep its own 0.02 m shortest range whatever the LRF said, so `mrl
+    // run` refused this LRF ("invalid parameter `min_range_m`: must be in [0, max_range_m), got
+    // 0.02") where a robot fused it; it now gets the LRF's min_range_m.
     let lrf = "\n[sensors.lrf]\nmin_range_m = 0.01\nmax_range_m = 0.015\n";
-    let err = refused(
-        &format!("{BASE}{WALL}{lrf}"),
-        "max_range_m",
-        "sensors.lrf.max_range_m",
-    );
-    assert!(err.to_string().contains("0.02 m"), "{err}");
+    accepted(&format!("{BASE}{WALL}{lrf}"));
     accepted(&format!("{BASE}{lrf}"));
+    let world = worlds::World::from_str(&format!("{BASE}{WALL}{lrf}"), "w.toml").unwrap();
+    assert_eq!(world.sensors.lrf.scan_match_config().min_range_m, 0.01);
 }
 
 #[test]

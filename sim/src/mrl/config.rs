@@ -93,7 +93,7 @@ pub struct MrlConfig {
 }
 
 /// Default poses kept per robot.
-pub const DEFAULT_POSE_HISTORY_LEN: usize = 64;
+pub const DEFAULT_POSE_HISTORY_LEN: usize = worlds::MRL_POSE_HISTORY_LEN;
 
 impl MrlConfig {
     /// Thesis defaults for `n_robots` robots: all three estimators, the EKF

@@ -3,7 +3,7 @@
 
 use std::f64::consts::{PI, TAU};
 
-use nalgebra::{Vector2, Vector3};
+use nalgebra::Vector3;
 use rand::{Rng, RngExt};
 use rand_distr::StandardNormal;
 use rapier3d::prelude::{Aabb, Collider, QueryFilter, Ray, RigidBodyHandle, Vector};
@@ -426,15 +426,6 @@ pub fn wall_faces(world: &World) -> Vec<Segment> {
     world
         .wall_segments()
         .iter()
-        .flat_map(|wall| {
-            let start = Vector2::from(wall.start_m);
-            let end = Vector2::from(wall.end_m);
-            let along = end - start;
-            let half_extents = Vector2::new(
-                along.norm() * 0.5 + wall.thickness_m * 0.5,
-                wall.thickness_m * 0.5,
-            );
-            Segment::box_faces((start + end) * 0.5, half_extents, along.y.atan2(along.x))
-        })
+        .flat_map(|wall| wall.faces())
         .collect()
 }

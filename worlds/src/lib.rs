@@ -33,7 +33,7 @@ pub use localization::{Estimator, Localization, MRL_POSE_HISTORY_LEN};
 pub use quadrotor::{Feedback, GRAVITY_M_S2, Pose3, QuadrotorSpec};
 pub use recording::Recording;
 pub use robot::{Chassis, PATH_START_TOLERANCE_M, PathFrame, Pose2, RobotSpec, THESIS_ROBOT_SPEED_MPS};
-pub use sensors::{CameraSensor, EncoderSensor, LrfSensor, Sensors};
+pub use sensors::{CameraSensor, EncoderSensor, LrfSensor, MAX_LRF_BEAMS, Sensors};
 pub use walls::{
     Corridor, DEFAULT_WALL_HEIGHT_M, DEFAULT_WALL_THICKNESS_M, MAX_CORRIDOR_TURN_DEG, Wall, WallSegment,
 };

@@ -130,6 +130,11 @@ impl Default for LrfSensor {
     }
 }
 
+/// Most beams an LRF scan may have (the thesis' Hokuyo has 667; this allows 0.004 deg over
+/// 360 deg): every scan, and every recorded one, holds all its beams, so a tiny
+/// `resolution_deg` would run the machine out of memory instead of failing with a message.
+pub const MAX_LRF_BEAMS: usize = 100_000;
+
 impl LrfSensor {
     /// The configuration of the scan matcher (`robots::scan_match`) that every robot fusing this
     /// LRF runs against the walls, as the simulator builds it: this LRF's beam noise and its
@@ -206,6 +211,17 @@ impl Sensors {
         let p = path.key("lrf");
         check::in_left_open(&p.key("fov_deg"), lrf.fov_deg, 0.0, 360.0)?;
         check::in_left_open(&p.key("resolution_deg"), lrf.resolution_deg, 0.0, lrf.fov_deg)?;
+        if lrf.beam_count() > MAX_LRF_BEAMS {
+            return Err(check::out_of_range(
+                p.key("resolution_deg"),
+                format!(
+                    "gives {} beams over fov_deg = {}, more than the {MAX_LRF_BEAMS} a scan may have \
+                     (every scan holds all its beams)",
+                    lrf.beam_count(),
+                    lrf.fov_deg
+                ),
+            ));
+        }
         check::non_negative(&p.key("min_range_m"), lrf.min_range_m)?;
         check::positive(&p.key("max_range_m"), lrf.max_range_m)?;
         if lrf.max_range_m <= lrf.min_range_m {

@@ -291,3 +291,20 @@ fn a_scan_recording_rate_above_the_lrf_rate_records_every_scan_and_is_valid() {
     let w = accepted(&text);
     assert!(w.recording.scan_rate_hz > w.sensors.lrf.rate_hz);
 }
+
+#[test]
+fn an_lrf_with_more_beams_than_a_scan_may_hold_is_refused() {
+    // 360 deg at 1e-6 deg would be 3.6e8 beams per scan: the run would run out of memory.
+    let err = refused(
+        &format!("{BASE}\n[sensors.lrf]\nfov_deg = 360.0\nresolution_deg = 1e-6\n"),
+        "resolution_deg",
+        "sensors.lrf.resolution_deg",
+    );
+    assert!(
+        err.to_string().contains(&worlds::MAX_LRF_BEAMS.to_string()),
+        "{err}"
+    );
+    accepted(&format!(
+        "{BASE}\n[sensors.lrf]\nfov_deg = 360.0\nresolution_deg = 0.004\n"
+    ));
+}

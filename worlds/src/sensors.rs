@@ -243,6 +243,17 @@ impl Sensors {
         check::positive(&p.key("max_range_m"), cam.max_range_m)?;
         check::non_negative(&p.key("range_sigma_m"), cam.range_sigma_m)?;
         check::non_negative(&p.key("sigma_growth_per_m"), cam.sigma_growth_per_m)?;
+        let largest_sigma_m = cam.range_sigma_m + cam.sigma_growth_per_m * cam.max_range_m;
+        let max_sigma_m = ::localization::solvability::MAX_SIGMA_M;
+        if largest_sigma_m > max_sigma_m {
+            return Err(check::out_of_range(
+                p.key("range_sigma_m"),
+                format!(
+                    "range_sigma_m + sigma_growth_per_m * max_range_m = {largest_sigma_m} m exceeds the \
+                     {max_sigma_m} m the solvability maps take (they would read 0 at every step)"
+                ),
+            ));
+        }
         check::in_left_open(&p.key("rate_min_hz"), cam.rate_min_hz, 0.0, 1.0 / physics_step_s)?;
         check::in_left_open(&p.key("rate_max_hz"), cam.rate_max_hz, 0.0, 1.0 / physics_step_s)?;
         if cam.rate_max_hz < cam.rate_min_hz {

@@ -308,3 +308,19 @@ fn an_lrf_with_more_beams_than_a_scan_may_hold_is_refused() {
         "{BASE}\n[sensors.lrf]\nfov_deg = 360.0\nresolution_deg = 0.004\n"
     ));
 }
+
+#[test]
+fn a_camera_sigma_beyond_what_the_solvability_maps_take_is_refused() {
+    // The MRL's solvability checks refuse sigmas above MAX_SIGMA_M and read 0 at every step.
+    refused(
+        &format!("{BASE}\n[sensors.camera]\nrange_sigma_m = 2e6\n"),
+        "range_sigma_m",
+        "sensors.camera.range_sigma_m",
+    );
+    refused(
+        &format!("{BASE}\n[sensors.camera]\nsigma_growth_per_m = 1e6\nmax_range_m = 3.0\n"),
+        "[sensors.camera]",
+        "sensors.camera.range_sigma_m",
+    );
+    accepted(&format!("{BASE}\n[sensors.camera]\nrange_sigma_m = 0.5\n"));
+}

@@ -2,8 +2,10 @@
 //! own spin, motors, encoders, wheel-speed PIDs, odometry and path follower.
 //!
 //! The physical robot uses the *true* geometry (wheel diameters and arms with
-//! the world's deviations); its software (odometry, commands) uses the nominal
-//! geometry with its UMB correction, exactly like the real robots of Ch. 4.
+//! the world's deviations); its odometry uses the nominal geometry with its UMB
+//! correction and its wheel setpoints the nominal geometry alone, exactly like the
+//! real robots of Ch. 4 (Sec. 4.1's "inverted calibration": the robot does not drive
+//! straighter for the calibration, it knows better where it went).
 //! With `[robot.wheel_contact]` on, the wheels' effective rolling radii also wander
 //! ([`RollingRadiusWander`]) and the robot's EKF adds the matching process noise.
 
@@ -82,8 +84,10 @@ pub struct RobotRig {
     angle_rad: [f64; 3],
     voltage_v: [f64; 3],
     odometry: Odometry,
-    /// Calibrated kinematics the robot's software believes.
+    /// Calibrated kinematics the robot's odometry believes.
     software: OmniKinematics,
+    /// Nominal kinematics the wheel setpoints come from (as `robots::drive`).
+    control: OmniKinematics,
     /// Pose from odometry `[x, y, psi]`.
     pub odometry_pose: Vector3<f64>,
     /// The robot's own EKF (Eq. 4.24-4.34): odometry prediction, LRF updates.
@@ -144,6 +148,7 @@ impl RobotRig {
         let encoder = Encoder::new(&spec.encoder, 0.0).map_err(err)?;
         let odometry = Odometry::new(&spec.geometry, &spec.encoder, &spec.umb_correction).map_err(err)?;
         let software = odometry.kinematics().clone();
+        let control = OmniKinematics::nominal(&spec.geometry).map_err(err)?;
         let shape = ChassisShape {
             mass_kg: spec.chassis.mass_kg,
             radius_m: spec.chassis.radius_m,
@@ -175,6 +180,7 @@ impl RobotRig {
             voltage_v: [0.0; 3],
             odometry,
             software,
+            control,
             odometry_pose: Vector3::new(start.position_m.x, start.position_m.y, start.yaw_rad),
             ekf,
             reference: Reference::Path(spec.world_path()),
@@ -287,8 +293,8 @@ impl RobotRig {
             sample.velocity.y + POSITION_GAIN_PER_S * (sample.position.y + offset.y - pose.y),
             sample.yaw_rate_rad_s + HEADING_GAIN_PER_S * heading_error,
         ) + self.extra_command;
-        let rim = self.software.rim_from_world(pose.z, &command);
-        let setpoint = self.software.wheel_rates_from_rim(&rim);
+        let rim = self.control.rim_from_world(pose.z, &command);
+        let setpoint = self.control.wheel_rates_from_rim(&rim);
         for i in 0..3 {
             self.voltage_v[i] = self.pids[i]
                 .update(setpoint[i], measured[i], dt_s)

@@ -251,3 +251,45 @@ fn same_world_and_seed_give_identical_state_hashes_after_sixty_seconds() {
     let c = hash(&other);
     assert_ne!(a, c, "the seed must matter (encoder noise)");
 }
+
+#[test]
+fn wheel_setpoints_come_from_the_nominal_geometry_not_the_calibration() {
+    // Sec. 4.1: the UMB correction enters the odometry only ("an inverted calibration"). A
+    // robot with the Table 4.1 calibration (rt_square's robots) driving its path: each
+    // control tick's setpoints are the nominal kinematics' wheel rates of its command.
+    let world = shipped("rt_square.toml");
+    let spec = &world.robots[0];
+    let mut sim = Simulation::new(&world).unwrap();
+    let nominal = OmniKinematics::nominal(&spec.geometry).unwrap();
+    let calibrated = robots::Odometry::new(&spec.geometry, &spec.encoder, &spec.umb_correction)
+        .unwrap()
+        .kinematics()
+        .clone();
+    let mut largest_difference = 0.0f64;
+    for _ in 0..200 {
+        sim.step().unwrap();
+        let robot = &sim.robots[0];
+        let (command, setpoint) = (robot.telemetry.command, robot.telemetry.wheel_setpoint_rad_s);
+        if command.norm() < 1e-3 {
+            continue;
+        }
+        let heading = robot.ekf.pose().z;
+        let rates = |k: &OmniKinematics| k.wheel_rates_from_rim(&k.rim_from_world(heading, &command));
+        let (want, calibrated_rates) = (rates(&nominal), rates(&calibrated));
+        for i in 0..3 {
+            assert!(
+                (setpoint[i] - want[i]).abs() <= 1e-9 * want[i].abs().max(1.0),
+                "wheel {i}: setpoint {} against nominal {}",
+                setpoint[i],
+                want[i]
+            );
+            largest_difference =
+                largest_difference.max((calibrated_rates[i] - want[i]).abs() / want[i].abs().max(1e-3));
+        }
+    }
+    // The calibration does change the rates, so the comparison tells the two apart.
+    assert!(
+        largest_difference > 1e-3,
+        "calibrated and nominal rates differ by {largest_difference}"
+    );
+}

@@ -7,7 +7,7 @@ use crate::RobotsError;
 /// The thesis names `C_e` and `n` but gives no numbers; the defaults (512 counts per motor
 /// revolution, 19:1 gearbox) are typical of small geared DC motors with a magnetic encoder.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct EncoderParams {
     /// Encoder resolution `C_e` [counts per motor revolution].
     pub counts_per_rev: u32,

@@ -15,7 +15,7 @@ use std::f64::consts::PI;
 /// The thesis gives no numbers for `d` or `L`; the defaults are those of a small omni robot
 /// of the "mini worker" size: 60 mm omni wheels on 0.15 m arms.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct OmniGeometry {
     /// Wheel radius `d/2` \[m\].
     pub wheel_radius_m: f64,
@@ -79,7 +79,7 @@ impl Default for OmniGeometry {
 /// lists one `E_b` per wheel, the `b_i` of App. B). The defaults are therefore the Table 4.1 values,
 /// and a robot whose odometry uses the default [`crate::UmbCorrection`] is perfectly calibrated.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct WheelDeviations {
     /// True / nominal wheel diameter, per wheel.
     pub diameter_factor: [f64; 3],

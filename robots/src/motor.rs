@@ -7,8 +7,11 @@ use crate::RobotsError;
 /// The thesis does not model its motors; the defaults are a 12 V, ~6 W geared motor of the size
 /// used on small omni robots (no-load speed 600 rad/s at the motor, 31.6 rad/s = 0.95 m/s at a
 /// 30 mm wheel with the default 19:1 gear; stall torque 0.12 N m at the motor).
+///
+/// In SI units `k_t` \[N m/A\] and `k_e` \[V s/rad\] of a DC motor are the same constant (the
+/// electrical power `k_e omega i` is the mechanical `k_t i omega`); the defaults are equal.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct MotorParams {
     /// Torque constant `k_t` [N m / A].
     pub torque_constant_nm_per_a: f64,

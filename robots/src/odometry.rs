@@ -10,7 +10,7 @@ use nalgebra::{Matrix3, Vector3};
 /// `e_b[i]` scales its arm: `b_i = L e_b[i]` (Eq. 4.20, the `b_i` of App. B). The default is the
 /// thesis' Table 4.1; [`UmbCorrection::identity`] is an uncalibrated robot.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct UmbCorrection {
     /// Wheel-diameter correction factors `c_UMB`.
     pub c_umb: [f64; 3],
@@ -60,7 +60,7 @@ impl UmbCorrection {
 /// both from 100 Hz encoder logs and gives them as plain numbers; see
 /// [`OdometryNoise::process_covariance`] for how they are scaled.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct OdometryNoise {
     /// `sigma_R^n = [0.0075, 0.0075, 0.007]` (Eq. 4.22).
     pub sigma_r: [f64; 3],

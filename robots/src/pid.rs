@@ -8,7 +8,7 @@ use crate::RobotsError;
 /// motor voltage \[V\]. The thesis shows the loop (Fig. 4.4, 4.5) but not its gains; these were
 /// tuned on the [`crate::MotorParams`] default motor driving the default wheel and robot mass.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct PidGains {
     /// Proportional gain [output / error].
     pub kp: f64,

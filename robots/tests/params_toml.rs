@@ -1,5 +1,5 @@
-//! The parameter structs embedded in world files: defaults round-trip through TOML, unknown
-//! fields are rejected, and the defaults pass their own validation.
+//! The parameter structs embedded in world files: defaults round-trip through TOML, an empty
+//! table is the defaults, unknown fields are rejected, and the defaults pass their own validation.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use robots::{
@@ -9,7 +9,13 @@ use robots::{
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
-fn round_trips_and_rejects_unknown<T: Serialize + DeserializeOwned + PartialEq + std::fmt::Debug>(value: T) {
+fn round_trips_and_rejects_unknown<
+    T: Serialize + DeserializeOwned + PartialEq + std::fmt::Debug + Default,
+>(
+    value: T,
+) {
+    // A table takes the default of every key it omits (world files write only what they change).
+    assert_eq!(toml::from_str::<T>("").unwrap(), T::default(), "an empty table");
     let text = toml::to_string(&value).unwrap();
     let back: T = toml::from_str(&text).unwrap();
     assert_eq!(back, value, "round trip of\n{text}");

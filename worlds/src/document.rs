@@ -17,6 +17,17 @@ const NO_DEFAULT_KEYS: [&str; 2] = ["id", "pose"];
 /// Keys that a robot's own value replaces whole instead of merging key by key (tagged enums).
 const REPLACED_WHOLE_KEYS: [&str; 1] = ["path"];
 
+/// Keys of a `[[robot]]` sub-table that are one physical constant: the sub-table takes its
+/// defaults key by key, but the default of one of these only goes with the default of the other,
+/// so a robot must give both or neither: `(sub-table, [key, key], why)`.
+const PAIRED_KEYS: [(&str, [&str; 2], &str); 1] = [(
+    "motor",
+    ["torque_constant_nm_per_a", "back_emf_v_s_per_rad"],
+    "in SI units k_t [N m/A] and k_e [V s/rad] are the same constant of a DC motor (unequal, \
+     the motor would make or lose power), so the default of one does not go with a written \
+     value of the other; write both",
+)];
+
 /// A parsed world file: its text, the table as written and the table after the
 /// `[robot_defaults]` merge.
 pub(crate) struct Document<'a> {
@@ -40,6 +51,7 @@ impl<'a> Document<'a> {
             original,
         };
         doc.merge_robot_defaults()?;
+        doc.check_paired_keys()?;
         Ok(doc)
     }
 
@@ -84,6 +96,41 @@ impl<'a> Document<'a> {
             }
         }
         // A `robot` that is not an array of tables is reported by serde with its own span.
+        Ok(())
+    }
+
+    /// Every robot (after the `[robot_defaults]` merge) gives both or neither of the
+    /// [`PAIRED_KEYS`]. Tables and values of the wrong type are left to serde.
+    fn check_paired_keys(&self) -> Result<(), WorldError> {
+        let Some(DeValue::Array(robots)) = self.merged.get("robot").map(Spanned::get_ref) else {
+            return Ok(());
+        };
+        for (i, robot) in robots.iter().enumerate() {
+            let DeValue::Table(robot) = robot.get_ref() else {
+                continue;
+            };
+            for (table_key, [a, b], why) in PAIRED_KEYS {
+                let Some(DeValue::Table(table)) = robot.get(table_key).map(Spanned::get_ref) else {
+                    continue;
+                };
+                let (written, missing) = match (table.get_key_value(a), table.get_key_value(b)) {
+                    (Some((key, _)), None) => (key, b),
+                    (None, Some((key, _))) => (key, a),
+                    _ => continue,
+                };
+                let name: &str = written.get_ref();
+                let mut message = format!("missing field `{missing}`, written with `{name}`: {why}");
+                let written_at = path_at(&self.original, &written.span());
+                if written_at.starts_with(&FieldPath::root().key(ROBOT_DEFAULTS)) {
+                    message.push_str(&format!(" (`{name}` inherited from {written_at})"));
+                }
+                return Err(WorldError::MissingField {
+                    at: self.location(written.span().start),
+                    field: FieldPath::root().key("robot").index(i).key(table_key).to_string(),
+                    message,
+                });
+            }
+        }
         Ok(())
     }
 

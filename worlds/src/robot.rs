@@ -99,8 +99,10 @@ pub enum PathFrame {
 /// arm_factor = [1.00056, 0.99883, 0.99605]
 /// ```
 ///
-/// Sub-tables that are absent take their defaults whole (the `robots` crate's defaults); a
-/// sub-table that is present must be complete.
+/// Every sub-table takes its defaults key by key (the `robots` crate's defaults): an absent
+/// sub-table is its defaults whole, a written one has the defaults of the keys it omits. Only
+/// `motor`'s `torque_constant_nm_per_a` and `back_emf_v_s_per_rad` must be written together
+/// (one constant in SI units, checked when the file is read).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RobotSpec {

@@ -7,7 +7,7 @@ use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3, Vector4};
 /// Gains and limits of the [`QuadrotorController`] cascade. Triples are `[x, y, z]` for the
 /// translational loops and `[roll, pitch, yaw]` for the rotational ones.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct QuadrotorGains {
     /// Position error to velocity command [1/s].
     pub position_kp_per_s: [f64; 3],

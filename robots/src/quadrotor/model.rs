@@ -14,7 +14,7 @@ pub const GRAVITY_MPS2: f64 = 9.81;
 
 /// Physical constants of a small (~1 kg) X-quadrotor.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct QuadrotorParams {
     /// Total mass \[kg\].
     pub mass_kg: f64,

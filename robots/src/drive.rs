@@ -76,7 +76,7 @@ mod tests {
         let mut trace = Vec::new();
         for k in 0..((t_end_s / dt) as usize) {
             if k % control_every == 0 {
-                let counts = encoder.read(angle);
+                let counts = encoder.read(angle).unwrap();
                 let measured = enc_params.wheel_speed_rad_s(counts, dt * 5.0).unwrap();
                 volts = pid.update(setpoint_rad_s, measured, dt * 5.0).unwrap();
             }

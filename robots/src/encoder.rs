@@ -86,16 +86,19 @@ impl Encoder {
         let rad_per_count = params.wheel_rad_per_count();
         Ok(Self {
             rad_per_count,
-            last_count: count_of(wheel_angle_rad, rad_per_count),
+            last_count: count_of(wheel_angle_rad, rad_per_count)?,
         })
     }
 
     /// Reads the encoder at the new wheel angle: the counts since the last read.
-    pub fn read(&mut self, wheel_angle_rad: f64) -> i64 {
-        let c = count_of(wheel_angle_rad, self.rad_per_count);
+    ///
+    /// Errors (the encoder unchanged): [`RobotsError::InvalidParameter`] for a non-finite
+    /// angle or one whose count does not fit an `i64` step (beyond about 1e18 counts).
+    pub fn read(&mut self, wheel_angle_rad: f64) -> Result<i64, RobotsError> {
+        let c = count_of(wheel_angle_rad, self.rad_per_count)?;
         let delta = c - self.last_count;
         self.last_count = c;
-        delta
+        Ok(delta)
     }
 
     /// Total count since the wheel angle 0.
@@ -104,9 +107,19 @@ impl Encoder {
     }
 }
 
-fn count_of(angle_rad: f64, rad_per_count: f64) -> i64 {
-    // Saturating float-to-int cast: NaN gives 0, +-inf the extremes; never UB or a panic.
-    (angle_rad / rad_per_count).floor() as i64
+/// Largest count an encoder holds: the difference of two counts then fits an `i64`.
+const MAX_COUNT: f64 = 4.0e18;
+
+/// The count at `angle_rad`; an error for a non-finite angle or one beyond [`MAX_COUNT`].
+fn count_of(angle_rad: f64, rad_per_count: f64) -> Result<i64, RobotsError> {
+    let counts = angle_rad / rad_per_count;
+    if !counts.is_finite() || counts.abs() >= MAX_COUNT {
+        return Err(RobotsError::invalid(
+            "wheel_angle_rad",
+            format!("must be finite and within {MAX_COUNT:e} counts, got {angle_rad} rad"),
+        ));
+    }
+    Ok(counts.floor() as i64)
 }
 
 #[cfg(test)]
@@ -129,11 +142,15 @@ mod tests {
         let mut total = 0;
         let dtheta = 0.0123;
         for k in 1..=10_000 {
-            total += enc.read(dtheta * f64::from(k));
+            total += enc.read(dtheta * f64::from(k)).unwrap();
         }
         let expected = (dtheta * 10_000.0 / p.wheel_rad_per_count()).floor() as i64;
         assert_eq!(total, expected);
-        let backwards = enc.read(0.0);
+        let backwards = enc.read(0.0).unwrap();
+        for bad in [f64::NAN, f64::INFINITY, -f64::INFINITY, 1e30] {
+            assert!(enc.read(bad).is_err(), "angle {bad} accepted");
+        }
+        assert_eq!(enc.read(0.0).unwrap(), 0, "a refused read changed the count");
         assert_eq!(backwards, -expected);
         assert!(
             Encoder::new(

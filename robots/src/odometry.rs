@@ -56,8 +56,9 @@ impl UmbCorrection {
 ///
 /// `sigma_r` is `sigma_R^n`, the rim-speed noise of wheels 1, 2, 3 \[m/s\] (see
 /// [`OdometryNoise::wheel_speed_covariance`]), and `sigma_q` is `sigma_Q^n` (measurement noise of
-/// the odometric pose, x, y \[m\], psi \[rad\]). The thesis fits
-/// both from 100 Hz encoder logs and gives them as plain numbers; see
+/// the odometric pose, x, y \[m\], psi \[rad\]). The thesis fits `sigma_R^n` from 100 Hz
+/// encoder logs and `sigma_Q^n` from the odometric poses' errors against OptiTrack
+/// (Fig. 4.14), and gives them as plain numbers; see
 /// [`OdometryNoise::process_covariance`] for how they are scaled.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]

@@ -324,6 +324,9 @@ impl RobotEkf {
         if !finite(input_covariance) {
             return Err(RobotsError::invalid("input_covariance", "must be finite"));
         }
+        // An indefinite M_t would make Sigma lose positive definiteness silently (found only at
+        // a later update's Cholesky, if at all).
+        check_psd("input_covariance", input_covariance)?;
         let predicted =
             step.g * self.covariance * step.g.transpose() + step.v * input_covariance * step.v.transpose();
         let predicted = 0.5 * (predicted + predicted.transpose());

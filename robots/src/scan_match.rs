@@ -255,8 +255,9 @@ impl ScanMatchConfig {
 pub struct ScanMatch {
     /// Robot pose in the world `[x_m, y_m, yaw_rad]`, yaw in (-pi, pi].
     pub pose: Vector3<f64>,
-    /// Covariance of `pose` over (x, y, yaw): `(J^T W J / sigma^2 + prior)^-1` with `sigma^2` the larger
-    /// of the configured range variance and the weighted residual variance of this match.
+    /// Covariance of `pose` over (x, y, yaw): the sandwich covariance of the Gauss-Newton estimate
+    /// (Eq. 4.34; see `match_covariance`), `N^-1 (s^2 M / sigma0^2 + P) N^-1` with the normal
+    /// matrix `N`, the beams' noise `M` and `s^2 >= 1` when the residuals exceed the range noise.
     pub covariance: Matrix3<f64>,
     /// Points associated with a wall inside the final gate.
     pub inliers: usize,
@@ -725,7 +726,8 @@ impl ScanMatcher {
 }
 
 /// `Q_t^r` (Eq. 4.34) of the match: the covariance of the Gauss-Newton estimate itself, the
-/// sandwich `N^-1 (s^2 M / sigma0^4 + P) N^-1`. `N = H / sigma0^2 + P` is the normal matrix the
+/// sandwich `N^-1 (s^2 M / sigma0^2 + P) N^-1` (each residual's variance is `sigma0^2 c^2`, so
+/// the weighted sum `H / sigma0^2`'s noise is `M / sigma0^2`). `N = H / sigma0^2 + P` is the normal matrix the
 /// iterations solve (`H = sum w J^T J`, Huber weights `w`, the seed prior `P`), `M = sum w^2
 /// c^2 J^T J` the residuals' noise with each beam's range noise projected onto its wall
 /// (`c` the cosine of its incidence), and the prior counts as one pseudo-measurement of

@@ -363,6 +363,17 @@ fn outliers_are_gated_and_bad_covariances_rejected() {
     assert!(ekf.update_lrf(&Vector3::zeros(), &nan).is_err());
     assert!(ekf.update_lrf(&Vector3::new(f64::NAN, 0.0, 0.0), &small).is_err());
     assert_eq!((ekf.pose(), ekf.covariance()), before);
+    // An indefinite input covariance M_t is refused at the prediction, the belief unchanged.
+    let step = OdometryStep {
+        pose: Vector3::new(0.01, 0.0, 0.0),
+        g: Matrix3::identity(),
+        v: Matrix3::identity() * 0.01,
+    };
+    assert!(matches!(
+        ekf.predict_with_input_covariance(&step, &-Matrix3::identity()),
+        Err(RobotsError::NotPositiveDefinite { .. })
+    ));
+    assert_eq!((ekf.pose(), ekf.covariance()), before);
 }
 
 #[test]

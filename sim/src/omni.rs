@@ -10,7 +10,9 @@
 //! carries the whole load) it is solved implicitly: the traction impulses of
 //! the three wheels over one physics step are found together with the chassis'
 //! and wheels' velocity changes they cause, by projected Gauss-Seidel on the
-//! soft constraint `slip' + F / c_s = 0`, each impulse clamped to `mu N_i dt`.
+//! soft constraint `slip' - c P = 0` (`slip` the rim speed less the ground speed,
+//! `P` the traction impulse, `c` its compliance: a slipping wheel pushes the ground
+//! forward), each impulse clamped to `mu N_i dt`.
 //! The solve is exact for the planar rigid chassis and unconditionally stable.
 //!
 //! The wheel spin `w_i` is a state of its own, driven by the motor torque and
@@ -163,7 +165,7 @@ pub fn solve_traction(
         for i in 0..3 {
             let ground = d[i].dot(&v) + wz * rxd[i];
             let slip = wheels[i].radius_m * spin[i] - ground;
-            // Soft constraint: slip' + compliance * P = 0.
+            // Soft constraint: slip' - compliance * P = 0.
             let delta = (slip - compliance * impulse[i]) / k[i];
             let limit = (loads[i].mu * loads[i].normal_n).max(0.0) * dt_s;
             let new = (impulse[i] + delta).clamp(-limit, limit);

@@ -237,7 +237,7 @@ impl RobotRig {
         let mut measured = [0.0; 3];
         let m_per_count = *self.odometry.m_per_count();
         for i in 0..3 {
-            counts[i] = self.encoders[i].read(self.angle_rad[i]);
+            counts[i] = self.encoders[i].read(self.angle_rad[i]).map_err(err(self.id))?;
             // Eq. (4.22): the wheel-speed reading is noisy; the noise enters the
             // counts of this tick (it is speed noise, so it does not accumulate
             // in the encoder itself, only in what is integrated from it).

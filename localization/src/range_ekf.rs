@@ -34,6 +34,12 @@ pub struct RangeEkfConfig {
 /// their base plane. Ranges carry the same information without those
 /// conditions: with fewer than three stations the filter still converges along
 /// the observed directions and the process model carries the rest.
+///
+/// Its linearisation costs it little consistency: where the thesis' formation sees a
+/// quadrotor 1.2 m above it, the mean NEES (100 000 runs) is 3.024 against 3.017 for the same
+/// filter on exactly linear ranges with the same errors, and 3.004 with the gate open: the
+/// 99.9 % gate on each range, which also drops consistent ranges, costs more than the
+/// linearisation (`tests/estimator_consistency.rs`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RangeEkf {
     config: RangeEkfConfig,

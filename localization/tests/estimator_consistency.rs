@@ -29,7 +29,8 @@ const DT_S: f64 = 0.01;
 const SIGMA_L_M: f64 = 0.05;
 /// Station position standard deviation per axis, m.
 const SIGMA_STATION_M: f64 = 0.01;
-/// Monte Carlo runs of the NEES tests, seeds `0..SEEDS`.
+/// Monte Carlo runs of the NEES tests, seeds `0..SEEDS` (the range EKF's:
+/// [`RANGE_EKF_SEEDS`]).
 ///
 /// Measured with 1000 seeds from bases 0 / 1000 / 2000 (hover; the circle is within 0.02):
 /// mean final NEES of the EKF 3.026 / 3.072 / 2.902, of the particle filter 3.090 / 3.140 /
@@ -42,12 +43,23 @@ const SEEDS: u64 = 1000;
 /// Two-sided confidence of the NEES and NIS bands.
 const BAND_CONFIDENCE: f64 = 0.99;
 
-/// How much larger than the chi-square band's upper end the range EKF's mean NEES may be: its
-/// update linearises `|p - p_i|` (and the station errors along the line of sight), which makes
-/// it slightly overconfident, with heavier tails than chi-square (the 1000-seed means above
-/// spread more than the band's width: 2.94-3.25). 1.10 lets through the measured 3.25 against
-/// the band's 3.20 and fails a filter 10 % more overconfident than that.
-const RANGE_EKF_OVERCONFIDENCE: f64 = 1.10;
+/// Monte Carlo runs of the range EKF's NEES tests, seeds `0..RANGE_EKF_SEEDS`: ten times
+/// [`SEEDS`] (a run, data included, takes about 80 us), because its first 1000 seeds are a
+/// one-in-a-hundred draw of range errors: the same errors fed to an exactly linear Kalman filter
+/// ([`linear_ranges`]) give a mean NEES of 3.234 there, above the 1000-seed band's 3.203, so
+/// no estimator could pass that band on them (the range EKF had 3.252 and a 10 % allowance).
+/// Measured, hover (the circle is within 0.003): over seeds 0..10000 the range EKF 3.043, the
+/// EKF 3.041 and the particle filter 3.108 on the same seeds (band [2.937, 3.063]); over
+/// 0..100000 the range EKF 3.024 (s.e. 0.008), on linear ranges 3.017 (so 0.007 is the
+/// linearisation), and with the gate open 3.004 and 2.997: the rest, about 0.02, is the
+/// per-range gate, which drops 0.1 % of these consistent ranges and with them the
+/// corrections they carried (the EKF's 3-dof gate, one test per fix, costs it 0.008). The
+/// same after-effect, which [`mean_gated_nis_band`] ignores, puts the mean NIS over
+/// 0..100000 at 0.9898 (0.9895 on linear ranges) against the gate-truncated expectation
+/// 0.9883: 0.0015, about half the 10000-seed NIS band's half-width. With its station variance
+/// dropped (`σ_l²` alone, 4 % too small) the range EKF has 3.110 over 0..10000 and fails;
+/// over 0..1000 it had 3.325, which the 10 % allowance let through.
+const RANGE_EKF_SEEDS: u64 = 10_000;
 
 /// The formation of Ch. 10 (sides 0.98, 0.92, 0.95 m), centroid at the
 /// origin, cameras 0.3 m above the floor.
@@ -93,6 +105,15 @@ enum Kind {
     Ekf,
     Pf,
     RangeEkf,
+    /// The range EKF fed [`linear_ranges`]: an exactly linear Kalman filter.
+    RangeEkfOnLinearRanges,
+}
+
+impl Kind {
+    /// Updated with the ranges rather than with the fixes.
+    fn takes_ranges(self) -> bool {
+        matches!(self, Kind::RangeEkf | Kind::RangeEkfOnLinearRanges)
+    }
 }
 
 struct Scenario {
@@ -165,6 +186,29 @@ fn measure(rng: &mut Xoshiro256PlusPlus, truth: &Vector3<f64>) -> [RangeMeasurem
     })
 }
 
+/// How far [`linear_ranges`] moves each station back along its line of sight, m.
+const FAR_M: f64 = 1.0e4;
+
+/// `ranges` with each station moved [`FAR_M`] back along its true line of sight to `truth`
+/// and the range lengthened to match, each keeping its realised error `range_m - |truth -
+/// station|` (the range noise and the station error along the line of sight) and its
+/// variances. From that far `|p - p_i|` is linear in `p` across the belief (its curvature
+/// `|dp_perp|^2 / (2 FAR_M)` is 1e-7 m at 5 cm) with the true line of sight as its gradient,
+/// wherever the estimate is: the range EKF on these ranges is a linear Kalman filter with the
+/// covariances of the true geometry, fed the same errors.
+fn linear_ranges(ranges: &[RangeMeasurement; 3], truth: &Vector3<f64>) -> [RangeMeasurement; 3] {
+    let true_stations = stations();
+    std::array::from_fn(|i| {
+        let m = ranges[i];
+        let line_of_sight = (truth - true_stations[i]).normalize();
+        RangeMeasurement {
+            station: truth - line_of_sight * FAR_M,
+            range_m: FAR_M + m.range_m - (truth - m.station).norm(),
+            ..m
+        }
+    })
+}
+
 fn fix(ranges: &[RangeMeasurement; 3]) -> Result<Fix, LocalizationError> {
     trilaterate_triad(ranges, &TrilaterationConfig::default())
 }
@@ -213,7 +257,7 @@ fn make(kind: Kind, model: VelocityModel, initial: &InitialState, seed: u64) -> 
             )
             .unwrap(),
         ),
-        Kind::RangeEkf => Box::new(
+        Kind::RangeEkf | Kind::RangeEkfOnLinearRanges => Box::new(
             RangeEkf::new(
                 RangeEkfConfig {
                     process: model,
@@ -279,6 +323,7 @@ fn run_with(
         };
         let result = match kind {
             Kind::RangeEkf => est.update_ranges(&ranges),
+            Kind::RangeEkfOnLinearRanges => est.update_ranges(&linear_ranges(&ranges, &truth)),
             _ => match &z {
                 Ok(f) => est.update_fix(&f.position, &f.covariance),
                 Err(_) => {
@@ -358,23 +403,25 @@ fn consistent(motion: Motion) -> Scenario {
     }
 }
 
-/// The mean final NEES over [`SEEDS`] runs lies in the chi-square band (for the range EKF, up
-/// to [`RANGE_EKF_OVERCONFIDENCE`] above it), and the mean NIS of every accepted update of those
-/// runs in the band of the gated chi-square: a wrong innovation covariance fails the second
-/// even where the NEES passes.
+/// The mean final NEES over [`SEEDS`] runs ([`RANGE_EKF_SEEDS`] for the range EKF) lies in
+/// the chi-square band, and the mean NIS of every accepted update of those runs in the band
+/// of the gated chi-square: a wrong innovation covariance fails the second even where the
+/// NEES passes.
 fn assert_nees_and_nis_in_bands(kind: Kind, motion: Motion) {
     let scenario = consistent(motion);
-    let outcomes: Vec<_> = (0..SEEDS).map(|s| run(kind, &scenario, s)).collect();
-    let mean = outcomes.iter().map(|o| o.final_nees).sum::<f64>() / SEEDS as f64;
-    let (lo, mut hi) = mean_chi2_band(SEEDS, 3);
-    if kind == Kind::RangeEkf {
-        hi *= RANGE_EKF_OVERCONFIDENCE;
-    }
+    let seeds = if kind.takes_ranges() {
+        RANGE_EKF_SEEDS
+    } else {
+        SEEDS
+    };
+    let outcomes: Vec<_> = (0..seeds).map(|s| run(kind, &scenario, s)).collect();
+    let mean = outcomes.iter().map(|o| o.final_nees).sum::<f64>() / seeds as f64;
+    let (lo, hi) = mean_chi2_band(seeds, 3);
     let failures: usize = outcomes.iter().map(|o| o.trilateration_failures).sum();
     let gated: usize = outcomes.iter().map(|o| o.gated).sum();
     let updates: usize = outcomes.iter().map(|o| o.updates).sum();
     // A fix update's NIS has 3 dof; the range EKF's is the sum of one 1-dof NIS per range.
-    let nis_dof_each: u64 = if kind == Kind::RangeEkf { 1 } else { 3 };
+    let nis_dof_each: u64 = if kind.takes_ranges() { 1 } else { 3 };
     let nis_sum: f64 = outcomes.iter().map(|o| o.nis_sum).sum();
     let nis_samples = outcomes.iter().map(|o| o.nis_dof).sum::<usize>() / nis_dof_each as usize;
     let mean_nis = nis_sum / nis_samples as f64;
@@ -386,7 +433,7 @@ fn assert_nees_and_nis_in_bands(kind: Kind, motion: Motion) {
     );
     assert!(
         (lo..=hi).contains(&mean),
-        "{kind:?} {motion:?}: mean NEES over {SEEDS} seeds {mean:.3} outside [{lo:.3}, {hi:.3}]"
+        "{kind:?} {motion:?}: mean NEES over {seeds} seeds {mean:.3} outside [{lo:.3}, {hi:.3}]"
     );
     assert!(
         (nis_lo..=nis_hi).contains(&mean_nis),
@@ -422,6 +469,56 @@ fn range_ekf_nees_and_nis_lie_in_chi_square_bands_hovering() {
 #[test]
 fn range_ekf_nees_and_nis_lie_in_chi_square_bands_on_circle() {
     assert_nees_and_nis_in_bands(Kind::RangeEkf, Motion::Circle);
+}
+
+/// Largest mean NEES difference, seed by seed, between the range EKF and the same filter on
+/// [`linear_ranges`]: 1 % of the 3 dof. Measured (hover / circle): +0.0086 / +0.0095 (s.e.
+/// 0.0019) over 10000 seeds, +0.0067 / +0.0069 (s.e. 0.0006) over 100000; +0.076 with the
+/// station variance dropped from the range EKF's measurement model.
+const LINEARISATION_NEES_EXCESS: f64 = 0.03;
+
+/// What the range EKF's linearisation of `|p - p_i|` (prediction and Jacobian at the
+/// estimate, relinearised after each range) costs its consistency: on the same seeds and
+/// range errors with the stations moved far back along the true lines of sight
+/// ([`linear_ranges`]), the same filter is an exactly linear Kalman filter. That one's mean
+/// NEES lies in the chi-square band (the scenario's ranges are what the model says; over the
+/// first [`SEEDS`] alone it is 3.234, above that band's 3.203: see [`RANGE_EKF_SEEDS`]), and
+/// the range EKF's NEES differs from it by less than [`LINEARISATION_NEES_EXCESS`] on average.
+#[test]
+fn range_ekf_nees_is_that_of_a_linear_filter_on_the_same_range_errors() {
+    for motion in [Motion::Hover, Motion::Circle] {
+        let scenario = consistent(motion);
+        let (nonlinear, linear): (Vec<f64>, Vec<f64>) = (0..RANGE_EKF_SEEDS)
+            .map(|s| {
+                (
+                    run(Kind::RangeEkf, &scenario, s).final_nees,
+                    run(Kind::RangeEkfOnLinearRanges, &scenario, s).final_nees,
+                )
+            })
+            .unzip();
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+        let diff: Vec<f64> = nonlinear.iter().zip(&linear).map(|(a, b)| a - b).collect();
+        let excess = mean(&diff);
+        let n = diff.len() as f64;
+        let se = (diff.iter().map(|d| (d - excess).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
+        let (lo, hi) = mean_chi2_band(RANGE_EKF_SEEDS, 3);
+        let linear_mean = mean(&linear);
+        println!(
+            "{motion:?}: mean NEES of the range EKF {:.4}, on linear ranges {linear_mean:.4} (band \
+             [{lo:.3}, {hi:.3}]; first {SEEDS} seeds {:.3} and {:.3}); excess {excess:+.4} (s.e. {se:.4})",
+            mean(&nonlinear),
+            mean(&nonlinear[..SEEDS as usize]),
+            mean(&linear[..SEEDS as usize]),
+        );
+        assert!(
+            (lo..=hi).contains(&linear_mean),
+            "{motion:?}: linear filter's mean NEES {linear_mean:.4} outside [{lo:.3}, {hi:.3}]"
+        );
+        assert!(
+            excess.abs() < LINEARISATION_NEES_EXCESS,
+            "{motion:?}: range EKF's NEES exceeds the linear filter's by {excess:.4} (s.e. {se:.4})"
+        );
+    }
 }
 
 /// Thesis defaults (σ_R = 0.05, 100 Hz fixes), a target exactly on its path,

@@ -138,6 +138,13 @@ impl Default for ParticleFilterConfig {
 /// carry no information:
 /// the set is redrawn from `N(z_t, Q_t)` and the report says `recovered`.
 ///
+/// The reported position covariance is the cloud's (plus the pending process
+/// noise): it leaves out the Monte Carlo error of the cloud's mean, which
+/// shrinks as `1/M`, so the filter is slightly overconfident with few
+/// particles. Measured on the consistent hover of
+/// `tests/estimator_consistency.rs` over seeds 0..10000: mean NEES 3.108 with
+/// 1000 particles, 3.055 with 4000, against the EKF's 3.041 on the same data.
+///
 /// The random stream is a `Xoshiro256PlusPlus` (rand's portable generator)
 /// seeded by the caller, so a run is reproducible bit for bit.
 #[derive(Debug, Clone)]

@@ -290,19 +290,29 @@ pub struct UmbCalibration {
     pub scale: f64,
 }
 
+/// Most refinement passes of [`calibrate_umb`].
+const REFINEMENT_PASSES: usize = 100;
+/// The last pass's update beyond which [`calibrate_umb`] reports no convergence.
+const REFINEMENT_TOLERANCE: f64 = 1e-6;
+
 /// Three-wheel UMB calibration (see the module doc) for the thesis' 120-degree wheel layout.
 ///
 /// The first-order formulas are refined by iteration: the runs are simulated on the ideal
 /// kinematic model with the current estimate ([`UmbMeasurements::from_kinematic_model`]) and the
 /// first-order inverse of the difference between measured and simulated ends is added, until the
-/// update is below 1e-12 (a few passes). With ideal-robot data this recovers the factors to
+/// update is below 1e-12 (a few passes for consistent data; noisy ends converge more slowly). If
+/// the last of [`REFINEMENT_PASSES`] still moves a factor by more than [`REFINEMENT_TOLERANCE`],
+/// the estimate is not a calibration of the data and the result is
+/// [`RobotsError::DegenerateCalibration`] (it used to be returned after 20 passes whatever its last
+/// update: up to 5e-2 for robots 15 % off with 7 cm end errors). With ideal-robot data this recovers the factors to
 /// rounding; the first-order pass alone is good to about `|beta| + |alpha|` relative to each
 /// deviation. `per_wheel` and `scale` report the classic first-order numbers of the measured data.
 pub fn calibrate_umb(geometry: &OmniGeometry, m: &UmbMeasurements) -> Result<UmbCalibration, RobotsError> {
     let measured = first_order(geometry, m)?;
     let mut c = Vector3::from(measured.correction.c_umb);
     let mut a = Vector3::from(measured.correction.e_b);
-    for _ in 0..20 {
+    let mut last_update = f64::INFINITY;
+    for _ in 0..REFINEMENT_PASSES {
         let estimate = WheelDeviations {
             diameter_factor: c.into(),
             arm_factor: a.into(),
@@ -313,9 +323,17 @@ pub fn calibrate_umb(geometry: &OmniGeometry, m: &UmbMeasurements) -> Result<Umb
         let da = Vector3::from(measured.correction.e_b) - Vector3::from(predicted.correction.e_b);
         c += dc;
         a += da;
-        if dc.amax().max(da.amax()) < 1e-12 {
+        last_update = dc.amax().max(da.amax());
+        if last_update < 1e-12 {
             break;
         }
+    }
+    if last_update.is_nan() || last_update >= REFINEMENT_TOLERANCE {
+        return Err(RobotsError::DegenerateCalibration {
+            message: format!(
+                "the refinement did not converge in {REFINEMENT_PASSES} passes (last update {last_update:.1e})"
+            ),
+        });
     }
     let correction = UmbCorrection {
         c_umb: c.into(),
@@ -418,6 +436,71 @@ fn first_order(geometry: &OmniGeometry, m: &UmbMeasurements) -> Result<UmbCalibr
 mod tests {
     use super::*;
     use crate::{EncoderParams, Odometry};
+
+    #[test]
+    fn every_calibration_returned_reproduces_its_measurements() {
+        // Measurements of robots with deviations up to +-15 % and end errors up to +-7.5 cm
+        // (xorshift-drawn, fixed seed). Every calibration returned is a fixed point of the
+        // refinement: the ideal robot with its factors gives the measured first-order numbers.
+        // Before the convergence check, 20 passes ended on updates up to 5e-2 and returned the
+        // estimate anyway.
+        let g = OmniGeometry::default();
+        let mut state = 12345u64;
+        let mut rnd = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state % 1_000_000) as f64 / 1_000_000.0 - 0.5
+        };
+        let (mut returned, mut not_converged) = (0, 0);
+        for k in 0..600 {
+            let amp = 0.3 * f64::from(k) / 600.0;
+            let mut factor = || 1.0 + amp * rnd();
+            let dev = WheelDeviations {
+                diameter_factor: [factor(), factor(), factor()],
+                arm_factor: [factor(), factor(), factor()],
+            };
+            let Ok(mut m) = UmbMeasurements::from_kinematic_model(&g, &dev, 2.0) else {
+                continue;
+            };
+            let noise = 0.5 * amp;
+            for e in m.square_cw_end_m.iter_mut().chain(m.square_ccw_end_m.iter_mut()) {
+                e[0] += noise * rnd();
+                e[1] += noise * rnd();
+            }
+            m.spin_end_m[0] += noise * rnd();
+            m.spin_end_m[1] += noise * rnd();
+            match calibrate_umb(&g, &m) {
+                Ok(cal) => {
+                    returned += 1;
+                    let estimate = WheelDeviations {
+                        diameter_factor: cal.correction.c_umb,
+                        arm_factor: cal.correction.e_b,
+                    };
+                    let simulated = UmbMeasurements::from_kinematic_model(&g, &estimate, 2.0).unwrap();
+                    let (want, got) = (first_order(&g, &m).unwrap(), first_order(&g, &simulated).unwrap());
+                    for (w, o) in want
+                        .correction
+                        .c_umb
+                        .iter()
+                        .chain(&want.correction.e_b)
+                        .zip(got.correction.c_umb.iter().chain(&got.correction.e_b))
+                    {
+                        assert!(
+                            (w - o).abs() < 1e-5,
+                            "case {k}: first order {w} measured, {o} reproduced"
+                        );
+                    }
+                }
+                Err(RobotsError::DegenerateCalibration { message }) if message.contains("converge") => {
+                    not_converged += 1;
+                }
+                Err(_) => {}
+            }
+        }
+        assert!(returned > 500, "only {returned} calibrations returned");
+        assert!(not_converged > 0, "the sweep never reaches the convergence check");
+    }
 
     /// A differential drive driving the UMBmark square from nominal wheel commands, with true
     /// wheel factors `k_r`, `k_l` and true wheelbase `b_true` (exact arcs).

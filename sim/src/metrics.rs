@@ -304,6 +304,16 @@ impl ErrorStats {
 /// the bound is `J_k^{-1}`. Station errors are treated as independent per
 /// range (they are slowly varying biases in a run, so this is not a strict
 /// bound then).
+///
+/// Approximations: "at the true positions" holds for the target; `H_i` takes
+/// the node's estimated station positions, `σ_l` the camera's sigma at the
+/// measured range, and `Σ_0` the first fix's `Q_t`. A range measured inside
+/// the step is added after the whole step's `Q` (the exact PCRB would predict
+/// to its time, add it, then predict on): the bound comes out a little lower
+/// than the exact one (2.7 % in 3D RMS in a re-implementation with 3 robots at
+/// 5-7 Hz, sigma 0.05), still a lower bound. And it is the bound for a target
+/// moving as the process model says (the `sigma_R` random walk); the shipped
+/// quadrotors follow their commands more closely, so the estimators can beat it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PositionCrlb {
     process: VelocityModel,

@@ -44,7 +44,7 @@
 //!    * the EKF and the PF with the fix of the chosen triad, computed only
 //!      when none of the triad's three ranges has been in a fix before. A new
 //!      fix therefore waits until all three cameras of the triad have produced
-//!      a new range (about 4-5 Hz with 5-7 Hz cameras), and consecutive fixes
+//!      a new range (about 5-6 Hz with 5-7 Hz cameras), and consecutive fixes
 //!      share no range: their errors are independent, as the filters assume.
 //!      (Re-using the latest ranges at every 100 Hz step would feed the same
 //!      range error to the filters about twenty times and make them
@@ -62,7 +62,8 @@
 //!
 //! Once initialised, the triad is chosen every step by the policy
 //! ([`localization::triad::TriadSelector`]) at the active estimator's
-//! predicted position, among robots with a valid range (a triad with a robot
+//! position before the fix (after this step's range updates, for the range
+//! EKF), among robots with a valid range (a triad with a robot
 //! without one is rejected by the scorer; with the DOP-threshold policy a
 //! dropout of one of the current triad's cameras therefore moves the choice on
 //! along the order, and it comes back only once the new triad's DOP reaches

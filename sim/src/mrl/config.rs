@@ -83,12 +83,15 @@ pub struct MrlConfig {
     /// successful fix.
     pub initial: Option<InitialState>,
     /// Poses kept per robot (ring buffer). Must span `range_window_s` at the
-    /// robot-loop rate: the default 64 is 0.64 s at 100 Hz.
+    /// robot-loop rate: the default 64 is 0.63 s at 100 Hz. The node does not
+    /// know that rate, so the caller checks it (the world check does, for every
+    /// world); a range older than the history takes the oldest pose.
     pub pose_history_len: usize,
     /// Which station pose goes with a range.
     pub station_timing: StationTiming,
-    /// Shift each range's station by the quadrotor's commanded displacement
-    /// between the range's time and the step time (see the node's docs).
+    /// Move each range along its line of sight by the quadrotor's commanded
+    /// displacement between the range's time and the step time, `l' = l + u^T D`
+    /// (the stations stay where the robots were; see the node's docs).
     pub compensate_motion: bool,
 }
 

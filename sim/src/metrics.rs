@@ -15,7 +15,7 @@ use localization::solvability::{TriadUncertainty, solvability_exact};
 use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;
 
-use crate::mrl::{EstimatorKind, FixFailures, MrlConfig, MrlStepOutput};
+use crate::mrl::{EstimatorKind, FixFailures, MrlConfig, MrlStepOutput, RangeUsed};
 use crate::scheduler::{ns_from_s, s_from_ns};
 
 /// A step counts as tracked when the 3D error is at most this (m).
@@ -307,11 +307,11 @@ impl ErrorStats {
 ///
 /// Approximations: "at the true positions" holds for the target; `H_i` takes
 /// the node's estimated station positions, `σ_l` the camera's sigma at the
-/// measured range, and `Σ_0` the first fix's `Q_t`. A range measured inside
-/// the step is added after the whole step's `Q` (the exact PCRB would predict
-/// to its time, add it, then predict on): the bound comes out a little lower
-/// than the exact one (2.7 % in 3D RMS in a re-implementation with 3 robots at
-/// 5-7 Hz, sigma 0.05), still a lower bound. And it is the bound for a target
+/// measured range, and `Σ_0` the first fix's `Q_t`. Each range enters at its
+/// own time within the step ([`PositionCrlb::advance`]; added after the whole
+/// step's `Q`, as before session 8, the bound came out about 2.7 % lower in 3D
+/// RMS, a review's re-implementation with 3 robots at 5-7 Hz, sigma 0.05; the
+/// receiver is taken at the step's true position). And it is the bound for a target
 /// moving as the process model says (the `sigma_R` random walk); the shipped
 /// quadrotors follow their commands more closely, so the estimators can beat it.
 #[derive(Debug, Clone, PartialEq)]
@@ -320,6 +320,8 @@ pub struct PositionCrlb {
     info: Option<Matrix3<f64>>,
     sum_diag: Vector3<f64>,
     recorded: u64,
+    /// Scratch of [`Self::advance`]: each fresh range's time into the step and its index.
+    order: Vec<(f64, usize)>,
 }
 
 impl PositionCrlb {
@@ -330,6 +332,7 @@ impl PositionCrlb {
             info: None,
             sum_diag: Vector3::zeros(),
             recorded: 0,
+            order: Vec::with_capacity(8),
         }
     }
 
@@ -379,6 +382,30 @@ impl PositionCrlb {
         if var > 0.0 && var.is_finite() {
             *j += u * u.transpose() / var;
         }
+    }
+
+    /// One MRL step of `dt_s` with the `fresh` ranges measured inside it: the process steps
+    /// to each range's time (`dt_s` less its age; a range older than the step counts at the
+    /// step's start), the range is added, and the process steps on to the step's end. Q is
+    /// linear in the time step, so without ranges this is one [`Self::predict`] of `dt_s`.
+    pub fn advance(&mut self, dt_s: f64, truth: &Vector3<f64>, fresh: &[RangeUsed]) {
+        self.order.clear();
+        self.order.extend(
+            fresh
+                .iter()
+                .enumerate()
+                .map(|(i, r)| ((dt_s - r.age_s).clamp(0.0, dt_s.max(0.0)), i)),
+        );
+        self.order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let mut elapsed = 0.0;
+        for k in 0..self.order.len() {
+            let (at, i) = self.order[k];
+            self.predict(at - elapsed);
+            elapsed = at;
+            let r = &fresh[i];
+            self.add_range(truth, &r.station, &r.station_cov, r.sigma_m);
+        }
+        self.predict(dt_s - elapsed);
     }
 
     /// The current bound `J^{-1}` on the position covariance.
@@ -445,6 +472,8 @@ pub struct RunMetrics {
     config: MetricsConfig,
     estimators: BTreeMap<EstimatorKind, (ErrorStats, UpdateCounts)>,
     crlb: PositionCrlb,
+    /// Scratch: the step's fresh ranges for the CRLB.
+    fresh: Vec<RangeUsed>,
     steps: u64,
     solvable_steps: u64,
     fixes: u64,
@@ -459,6 +488,7 @@ impl RunMetrics {
     pub fn new(config: MetricsConfig) -> Self {
         Self {
             crlb: PositionCrlb::new(config.process),
+            fresh: Vec::with_capacity(8),
             config,
             estimators: BTreeMap::new(),
             steps: 0,
@@ -527,14 +557,14 @@ impl RunMetrics {
         }
 
         if let Some(initial) = &out.initial {
+            // The initial state carries this step's ranges (none is fresh).
             self.crlb.start(&initial.position_cov);
-        } else {
-            self.crlb.predict(out.dt_s);
+        } else if out.initialised && self.crlb.is_started() {
+            self.fresh.clear();
+            self.fresh.extend(out.ranges.iter().filter(|r| r.fresh).copied());
+            self.crlb.advance(out.dt_s, truth, &self.fresh);
         }
         if out.initialised && self.crlb.is_started() {
-            for r in out.ranges.iter().filter(|r| r.fresh) {
-                self.crlb.add_range(truth, &r.station, &r.station_cov, r.sigma_m);
-            }
             self.crlb.record();
         }
 
@@ -820,5 +850,63 @@ mod tests {
         assert!(a.x.is_nan() && a.xyz.is_nan());
         let json = serde_json::to_string(&a).unwrap();
         assert_eq!(json, r#"{"x":null,"y":null,"z":null,"xyz":null}"#);
+    }
+
+    fn range_aged(age_s: f64, station: Vector3<f64>) -> RangeUsed {
+        RangeUsed {
+            robot: 1,
+            t_ns: 0,
+            age_s,
+            range_m: 1.0,
+            sigma_m: 0.05,
+            range_used_m: 1.0,
+            displacement_m: Vector3::zeros(),
+            station,
+            station_cov: Matrix3::identity() * 1e-4,
+            fresh: true,
+            in_fix: false,
+        }
+    }
+
+    #[test]
+    fn the_crlb_takes_each_range_at_its_own_time_in_the_step() {
+        let truth = Vector3::new(0.2, 0.1, 1.5);
+        let stations = [Vector3::new(0.0, 0.0, 0.3), Vector3::new(1.0, 0.0, 0.3)];
+        let started = || {
+            let mut c = PositionCrlb::new(VelocityModel::default());
+            c.start(&(Matrix3::identity() * 0.01));
+            c
+        };
+        // Ranges 5 ms and 2 ms old in a 10 ms step (given out of order): predict 5 ms, add the
+        // older, predict 3 ms, add the newer, predict 2 ms.
+        let fresh = [range_aged(0.002, stations[1]), range_aged(0.005, stations[0])];
+        let mut advanced = started();
+        advanced.advance(0.01, &truth, &fresh);
+        let mut by_hand = started();
+        by_hand.predict(0.005);
+        by_hand.add_range(&truth, &stations[0], &fresh[1].station_cov, 0.05);
+        by_hand.predict(0.003);
+        by_hand.add_range(&truth, &stations[1], &fresh[0].station_cov, 0.05);
+        by_hand.predict(0.002);
+        let (a, h) = (advanced.bound().unwrap(), by_hand.bound().unwrap());
+        assert!((a - h).amax() < 1e-15 * h.amax(), "{a} against {h}");
+        // Adding both after the whole step's Q gives a smaller (looser) bound.
+        let mut at_end = started();
+        at_end.predict(0.01);
+        for r in &fresh {
+            at_end.add_range(&truth, &r.station, &r.station_cov, r.sigma_m);
+        }
+        assert!(at_end.bound().unwrap().trace() < h.trace() * (1.0 - 1e-6));
+        // Without ranges it is one prediction of the step; a range older than the step counts
+        // at its start.
+        let (mut none, mut one) = (started(), started());
+        none.advance(0.01, &truth, &[]);
+        one.predict(0.01);
+        assert_eq!(none.bound(), one.bound());
+        let (mut old, mut first) = (started(), started());
+        old.advance(0.01, &truth, &[range_aged(0.5, stations[0])]);
+        first.add_range(&truth, &stations[0], &fresh[1].station_cov, 0.05);
+        first.predict(0.01);
+        assert_eq!(old.bound(), first.bound());
     }
 }

@@ -3,20 +3,14 @@
 
 use worlds::{Estimator, FormationSpec, TriadPolicy, World};
 
+mod common;
+
 /// The smallest world that validates with all defaults: three formation robots and a quadrotor.
-const MINIMAL: &str = r#"
-[world]
-name = "minimal"
-[formation]
-[[robot]]
-id = 1
-[[robot]]
-id = 2
-[[robot]]
-id = 3
-[quadrotor]
-path = { kind = "hold", position = [0.0, 0.0, 1.5] }
-"#;
+const MINIMAL: &str = concat!(
+    "[world]\nname = \"minimal\"\n[formation]\n",
+    three_robots!(),
+    hovering_quadrotor!()
+);
 
 #[test]
 fn world_defaults_are_thesis_rates_and_steps() {

@@ -2,6 +2,8 @@
 //! formation's side lengths.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use worlds::{FormationSpec, World};
 
 fn dist(a: (f64, f64), b: (f64, f64)) -> f64 {
@@ -77,23 +79,11 @@ fn placed_formation_keeps_side_lengths_centroid_and_yaw() {
 
 #[test]
 fn world_robots_get_the_formation_poses() {
-    let text = r#"
-[world]
-name = "f"
-[localization]
-enabled = false
-[formation]
-centre_m = [1.0, 2.0]
-[[robot]]
-id = 1
-[[robot]]
-id = 2
-[[robot]]
-id = 3
-[[robot]]
-id = 4
-pose = { x_m = 5.0, y_m = 5.0 }
-"#;
+    let text = concat!(
+        "[world]\nname = \"f\"\n[localization]\nenabled = false\n[formation]\ncentre_m = [1.0, 2.0]\n",
+        three_robots!(),
+        "[[robot]]\nid = 4\npose = { x_m = 5.0, y_m = 5.0 }\n"
+    );
     let w = World::from_str(text, "f.toml").unwrap();
     let placed = FormationSpec {
         centre_m: [1.0, 2.0],

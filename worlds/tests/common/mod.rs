@@ -18,26 +18,29 @@ pub fn line_of(text: &str, needle: &str) -> usize {
         .unwrap_or_else(|| panic!("no line contains {needle:?}"))
 }
 
+/// Robots 1, 2 and 3 with every key defaulted (placed by a `[formation]` table), as TOML.
+#[macro_export]
+macro_rules! three_robots {
+    () => {
+        "[[robot]]\nid = 1\n\n[[robot]]\nid = 2\n\n[[robot]]\nid = 3\n"
+    };
+}
+
+/// A quadrotor holding 1.5 m above the origin, as TOML.
+#[macro_export]
+macro_rules! hovering_quadrotor {
+    () => {
+        "[quadrotor]\npath = { kind = \"hold\", position = [0.0, 0.0, 1.5] }\n"
+    };
+}
+
 /// A small valid world with three robots and a quadrotor, for inline variations.
-pub const BASE: &str = r#"[world]
-name = "inline"
-duration_s = 60.0
-
-[formation]
-
-[[robot]]
-id = 1
-
-[[robot]]
-id = 2
-
-[[robot]]
-id = 3
-
-[quadrotor]
-start = { x_m = 0.0, y_m = 0.0, z_m = 1.5 }
-path = { kind = "hold", position = [0.0, 0.0, 1.5] }
-"#;
+pub const BASE: &str = concat!(
+    "[world]\nname = \"inline\"\nduration_s = 60.0\n\n[formation]\n\n",
+    three_robots!(),
+    "\n[quadrotor]\nstart = { x_m = 0.0, y_m = 0.0, z_m = 1.5 }\n",
+    "path = { kind = \"hold\", position = [0.0, 0.0, 1.5] }\n"
+);
 
 /// The shipped world files.
 pub const SHIPPED: [&str; 11] = worlds::SHIPPED_WORLDS;

@@ -9,6 +9,7 @@ use toml::de::{DeTable, DeValue};
 use crate::check::{Issue, IssueKind};
 use crate::error::{Location, WorldError};
 use crate::field_path::{FieldPath, Segment};
+use crate::overrides::{self, Override, OverrideSpans};
 
 /// Name of the table whose keys are merged under every `[[robot]]`.
 pub(crate) const ROBOT_DEFAULTS: &str = "robot_defaults";
@@ -33,20 +34,31 @@ const PAIRED_KEYS: [(&str, [&str; 2], &str); 1] = [(
 pub(crate) struct Document<'a> {
     file: &'a str,
     text: &'a str,
+    overrides: OverrideSpans,
     original: DeTable<'a>,
     merged: DeTable<'a>,
 }
 
 impl<'a> Document<'a> {
-    /// Parses `text` and merges `[robot_defaults]` under every `[[robot]]`.
-    pub(crate) fn parse(text: &'a str, file: &'a str) -> Result<Self, WorldError> {
-        let original = match DeTable::parse(text) {
+    /// Parses `combined` (a file's text followed by the overrides' values, laid out by
+    /// [`OverrideSpans::layout`]), applies the overrides and merges `[robot_defaults]` under
+    /// every `[[robot]]`.
+    pub(crate) fn parse(
+        combined: &'a str,
+        file: &'a str,
+        layout: OverrideSpans,
+        overrides: &[Override],
+    ) -> Result<Self, WorldError> {
+        let text = &combined[..layout.file_len()];
+        let mut original = match DeTable::parse(text) {
             Ok(table) => table.into_inner(),
             Err(e) => return Err(syntax_error(text, file, &e)),
         };
+        overrides::apply(&mut original, combined, &layout, overrides)?;
         let mut doc = Self {
             file,
-            text,
+            text: combined,
+            overrides: layout,
             merged: original.clone(),
             original,
         };
@@ -136,7 +148,9 @@ impl<'a> Document<'a> {
 
     /// Line and column of a byte offset.
     pub(crate) fn location(&self, offset: usize) -> Location {
-        location(self.text, self.file, offset)
+        let mut at = location(self.text, self.file, offset);
+        at.origin = self.overrides.origin_at(offset).map(str::to_owned);
+        at
     }
 
     /// Converts a serde error (unknown field, missing field, wrong type) into a [`WorldError`].
@@ -237,6 +251,7 @@ pub(crate) fn location(text: &str, file: &str, offset: usize) -> Location {
         file: file.to_owned(),
         line: before.matches('\n').count() + 1,
         column: before[line_start..].chars().count() + 1,
+        origin: None,
     }
 }
 

@@ -12,11 +12,19 @@ pub struct Location {
     pub line: usize,
     /// 1-based column (in characters).
     pub column: usize,
+    /// When the value was set by an [`crate::Override`] rather than written in the file: the
+    /// override's origin (`--set KEY=VALUE`, or the place in a sweep file), printed instead of
+    /// `file:line:column` (which then hold the position in the file text followed by the
+    /// overrides' values).
+    pub origin: Option<String>,
 }
 
 impl fmt::Display for Location {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}:{}:{}", self.file, self.line, self.column)
+        match &self.origin {
+            Some(origin) => f.write_str(origin),
+            None => write!(f, "{}:{}:{}", self.file, self.line, self.column),
+        }
     }
 }
 
@@ -35,6 +43,15 @@ pub enum WorldError {
         file: String,
         /// The operating-system error.
         source: std::io::Error,
+    },
+    /// An override that is not `KEY=VALUE`, whose key is not a field path, whose value is not
+    /// TOML, or that names an element or a table the world does not have.
+    #[error("{origin}: {message}")]
+    Override {
+        /// `--set KEY=VALUE`, or where the sweep file gives the value.
+        origin: String,
+        /// What is wrong.
+        message: String,
     },
     /// The text is not valid TOML (also: a key defined twice).
     #[error("{at}: {field}: TOML syntax error: {message}")]
@@ -103,7 +120,7 @@ impl WorldError {
     /// Where in the file the error is, if it is about the file's content.
     pub fn location(&self) -> Option<&Location> {
         match self {
-            Self::Io { .. } => None,
+            Self::Io { .. } | Self::Override { .. } => None,
             Self::Syntax { at, .. }
             | Self::UnknownField { at, .. }
             | Self::MissingField { at, .. }
@@ -116,7 +133,7 @@ impl WorldError {
     /// The field path the error is about (see [`crate::FieldPath`]), if it is about the content.
     pub fn field(&self) -> Option<&str> {
         match self {
-            Self::Io { .. } => None,
+            Self::Io { .. } | Self::Override { .. } => None,
             Self::Syntax { field, .. }
             | Self::UnknownField { field, .. }
             | Self::MissingField { field, .. }

@@ -67,6 +67,89 @@ impl FieldPath {
         p
     }
 
+    /// Parses a path as [`fmt::Display`] prints it: keys joined by `.`, `"quoted"` keys, and
+    /// `[n]` elements with `n` **1-based**. The empty text is refused (the top level is not a
+    /// value one can set).
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let mut p = Self::root();
+        let mut chars = text.char_indices().peekable();
+        let mut expect_key = true;
+        while let Some(&(i, c)) = chars.peek() {
+            match c {
+                '.' if !expect_key => {
+                    chars.next();
+                    expect_key = true;
+                    if chars.peek().is_none() {
+                        return Err("ends with `.`".to_owned());
+                    }
+                }
+                '[' => {
+                    chars.next();
+                    let digits: String = chars
+                        .by_ref()
+                        .take_while(|&(_, c)| c != ']')
+                        .map(|(_, c)| c)
+                        .collect();
+                    let n: usize = digits
+                        .trim()
+                        .parse()
+                        .map_err(|_| format!("`[{digits}]` at byte {i} is not an element number"))?;
+                    if n == 0 {
+                        return Err("element numbers start at 1 (`[1]` is the first)".to_owned());
+                    }
+                    p.segments.push(Segment::Index(n - 1));
+                    expect_key = false;
+                }
+                '"' if expect_key => {
+                    chars.next();
+                    let mut key = String::new();
+                    let mut closed = false;
+                    while let Some((_, c)) = chars.next() {
+                        match c {
+                            '"' => {
+                                closed = true;
+                                break;
+                            }
+                            '\\' => {
+                                if let Some((_, escaped)) = chars.next() {
+                                    key.push(escaped);
+                                }
+                            }
+                            c => key.push(c),
+                        }
+                    }
+                    if !closed {
+                        return Err("a quoted key is not closed".to_owned());
+                    }
+                    p.segments.push(Segment::Key(key));
+                    expect_key = false;
+                }
+                _ if expect_key => {
+                    let mut key = String::new();
+                    while let Some(&(_, c)) = chars.peek() {
+                        if c == '.' || c == '[' {
+                            break;
+                        }
+                        key.push(c);
+                        chars.next();
+                    }
+                    if !is_bare_key(&key) {
+                        return Err(format!(
+                            "`{key}` is not a key (letters, digits, `_` and `-`; quote other keys)"
+                        ));
+                    }
+                    p.segments.push(Segment::Key(key));
+                    expect_key = false;
+                }
+                c => return Err(format!("unexpected `{c}` at byte {i}")),
+            }
+        }
+        if p.segments.is_empty() {
+            return Err("empty".to_owned());
+        }
+        Ok(p)
+    }
+
     /// The steps of the path.
     pub fn segments(&self) -> &[Segment] {
         &self.segments
@@ -131,6 +214,23 @@ mod tests {
         assert_eq!(p.to_string(), "robot[2].geometry.wheel_radius_m");
         assert_eq!(FieldPath::root().to_string(), "(top level)");
         assert_eq!(FieldPath::root().key("a b").to_string(), "\"a b\"");
+    }
+
+    #[test]
+    fn parses_what_it_prints() {
+        for text in [
+            "robot[2].geometry.wheel_radius_m",
+            "corridor[1].centreline_m[3]",
+            "world.\"a b\"",
+            "a",
+        ] {
+            assert_eq!(FieldPath::parse(text).unwrap().to_string(), text);
+        }
+        let p = FieldPath::parse("robot[2].pose.x_m").unwrap();
+        assert_eq!(p, FieldPath::root().key("robot").index(1).key("pose").key("x_m"));
+        for bad in ["", "a.", ".a", "a..b", "a[0]", "a[x]", "a b", "a.\"b", "a]"] {
+            assert!(FieldPath::parse(bad).is_err(), "{bad:?} parsed");
+        }
     }
 
     #[test]

@@ -15,6 +15,7 @@ use crate::floor::Floor;
 use crate::formation::FormationSpec;
 use crate::formation_control::FormationControl;
 use crate::localization::{Localization, MRL_POSE_HISTORY_LEN};
+use crate::overrides::{Override, OverrideSpans};
 use crate::quadrotor::{Feedback, QuadrotorSpec};
 use crate::recording::Recording;
 use crate::robot::{Pose2, RobotSpec};
@@ -112,13 +113,18 @@ pub struct World {
 impl World {
     /// Reads and validates a world file. Errors name `path` as the file.
     pub fn from_file(path: impl AsRef<Path>) -> Result<World, WorldError> {
+        Self::from_file_with(path, &[])
+    }
+
+    /// [`World::from_file`] with `overrides` (see [`World::from_str_with`]).
+    pub fn from_file_with(path: impl AsRef<Path>, overrides: &[Override]) -> Result<World, WorldError> {
         let path = path.as_ref();
         let file = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|source| WorldError::Io {
             file: file.clone(),
             source,
         })?;
-        Self::from_str(&text, &file)
+        Self::from_str_with(&text, &file, overrides)
     }
 
     /// Parses and validates world-file text; `source_name` is the file name used in errors.
@@ -128,7 +134,15 @@ impl World {
     /// (unknown keys, missing keys, wrong types), value checks, cross-section checks and the
     /// resolution of each robot's [`RobotSpec::start_pose`]. The first problem found is returned.
     pub fn from_str(text: &str, source_name: &str) -> Result<World, WorldError> {
-        let doc = Document::parse(text, source_name)?;
+        Self::from_str_with(text, source_name, &[])
+    }
+
+    /// [`World::from_str`] with `overrides` applied, in order, to the file's table before
+    /// anything is checked, as if their values were written in the file; an error about an
+    /// overridden value names the override (`--set KEY=VALUE: field: message`).
+    pub fn from_str_with(text: &str, source_name: &str, overrides: &[Override]) -> Result<World, WorldError> {
+        let (combined, layout) = OverrideSpans::layout(text, overrides);
+        let doc = Document::parse(&combined, source_name, layout, overrides)?;
         let de = toml::de::Deserializer::from(doc.merged_table());
         let mut world = World::deserialize(de).map_err(|e| doc.serde_error(&e))?;
         world.validate().map_err(|issue| doc.issue_error(issue))?;

@@ -690,6 +690,7 @@ impl RunMetrics {
             },
             mrl_steps: self.steps,
             fixes: self.fixes,
+            overrides: Vec::new(),
         }
     }
 }
@@ -780,6 +781,9 @@ pub struct Summary {
     pub mrl_steps: u64,
     /// Fixes computed.
     pub fixes: u64,
+    /// The `--set KEY=VALUE` overrides the world was run with, in order (see
+    /// [`worlds::Override::as_arg`]); empty for the world as written.
+    pub overrides: Vec<String>,
 }
 
 impl Summary {

@@ -53,7 +53,7 @@ use recordings::{
 };
 use recordings::{McapWriter, RerunWriter};
 use serde::{Deserialize, Serialize};
-use worlds::World;
+use worlds::{Override, World};
 
 use crate::Simulation;
 use crate::metrics::{
@@ -164,6 +164,9 @@ pub struct RunSettings {
     pub world_file: String,
     /// Its text.
     pub world_toml: String,
+    /// The `--set KEY=VALUE` overrides applied to the text, in order.
+    #[serde(default)]
+    pub overrides: Vec<String>,
     /// The seed the run used (the world's or `--seed`).
     pub seed: u64,
     /// The simulated duration asked for, s.
@@ -195,12 +198,19 @@ pub struct MrlDigest {
 
 impl RunSettings {
     /// The settings of a run of `world` (already carrying the command line's seed and
-    /// duration) read from `world_file` whose text is `world_toml`.
-    pub fn new(world_file: &str, world_toml: &str, world: &World, mrl: Option<&MrlConfig>) -> Self {
+    /// duration) read from `world_file` whose text is `world_toml`, with `overrides` applied.
+    pub fn new(
+        world_file: &str,
+        world_toml: &str,
+        overrides: &[Override],
+        world: &World,
+        mrl: Option<&MrlConfig>,
+    ) -> Self {
         Self {
             format: SETTINGS_FORMAT.to_string(),
             world_file: world_file.to_string(),
             world_toml: world_toml.to_string(),
+            overrides: overrides.iter().map(Override::as_arg).collect(),
             seed: world.settings.seed,
             duration_s: world.settings.duration_s,
             mrl: mrl.map(|c| MrlDigest {
@@ -236,9 +246,18 @@ impl RunSettings {
         Ok(s)
     }
 
-    /// The world of the run (its text parsed again, with the run's seed and duration).
+    /// The world of the run (its text parsed again with the run's overrides, seed and
+    /// duration).
     pub fn world(&self) -> Result<World, RecordingError> {
-        let mut world = World::from_str(&self.world_toml, &self.world_file).map_err(|e| {
+        let overrides = self
+            .overrides
+            .iter()
+            .map(|arg| Override::from_arg(arg))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| RecordingError::InvalidHeader {
+                reason: format!("a recorded override does not parse: {e}"),
+            })?;
+        let mut world = World::from_str_with(&self.world_toml, &self.world_file, &overrides).map_err(|e| {
             RecordingError::InvalidHeader {
                 reason: format!("the recorded world does not parse: {e}"),
             }

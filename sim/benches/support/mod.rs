@@ -31,6 +31,7 @@ pub fn timed_run_split(
         let settings = RunSettings::new(
             "rt_circle.toml",
             toml,
+            &[],
             world,
             sim.mrl.as_ref().map(|n| n.config()),
         );

@@ -1,4 +1,4 @@
-//! `mrl check WORLD...`: validates world files.
+//! `mrl check FILE...`: validates world files and sweep files.
 
 use std::path::PathBuf;
 
@@ -7,9 +7,13 @@ use super::{CliError, bad_input};
 /// Arguments of `mrl check`.
 #[derive(Debug, clap::Args)]
 pub struct CheckArgs {
-    /// World files to validate; a directory stands for every `*.toml` in it but `Cargo.toml`.
+    /// World or sweep files to validate; a directory stands for every `*.toml` in it but
+    /// `Cargo.toml`.
     #[arg(required = true)]
     pub worlds: Vec<PathBuf>,
+    /// Overrides one key of every world checked (repeatable; see `mrl run --set`).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
 }
 
 /// Validates every world; prints `FILE: ok (...)` for each good one on stdout and one line per
@@ -41,20 +45,40 @@ pub fn run(args: &CheckArgs) -> Result<(), CliError> {
             files.push(path.clone());
         }
     }
-    let mut errors = Vec::new();
+    let overrides = super::run::parse_overrides(&args.set)?;
+    let mut errors: Vec<anyhow::Error> = Vec::new();
     for path in &files {
-        match worlds::World::from_file(path) {
+        let text = std::fs::read_to_string(path).unwrap_or_default();
+        if worlds::Sweep::is_sweep_text(&text) {
+            match crate::sweep::plan::load_sweep(path) {
+                Ok(sweep) => println!(
+                    "{}: ok (sweep of {} run{}: {} grid point{} x {} seed{}, {} claim{})",
+                    path.display(),
+                    sweep.runs(),
+                    plural(sweep.runs()),
+                    sweep.points(),
+                    plural(sweep.points()),
+                    sweep.seeds.len(),
+                    plural(sweep.seeds.len()),
+                    sweep.claims.len(),
+                    plural(sweep.claims.len()),
+                ),
+                Err(e) => errors.push(e),
+            }
+            continue;
+        }
+        match worlds::World::from_file_with(path, &overrides) {
             Ok(world) => {
                 let n = world.robots.len();
                 println!(
                     "{}: ok ({n} robot{}, {:.0} s, step {} ms)",
                     path.display(),
-                    if n == 1 { "" } else { "s" },
+                    plural(n),
                     world.settings.duration_s,
                     world.settings.physics_step_s * 1e3
                 );
             }
-            Err(e) => errors.push(e),
+            Err(e) => errors.push(e.into()),
         }
     }
     match errors.pop() {
@@ -66,4 +90,8 @@ pub fn run(args: &CheckArgs) -> Result<(), CliError> {
             Err(bad_input(last))
         }
     }
+}
+
+fn plural(n: usize) -> &'static str {
+    if n == 1 { "" } else { "s" }
 }

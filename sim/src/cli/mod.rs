@@ -6,6 +6,8 @@ pub mod replay;
 pub mod report;
 pub mod run;
 pub mod solvability;
+pub mod sweep;
+mod sweep_slurm;
 
 use clap::{Parser, Subcommand};
 
@@ -54,6 +56,9 @@ pub enum Command {
     Calibrate(calibrate::CalibrateArgs),
     /// Solvability maps of trilateration (thesis Ch. 7) as CSV and PNG.
     Solvability(solvability::SolvabilityArgs),
+    /// Runs a sweep (a grid of world keys x seeds) here or on Slurm; `sweep collect DIR`
+    /// merges its results.
+    Sweep(sweep::SweepArgs),
 }
 
 /// Runs the parsed command line.
@@ -65,5 +70,6 @@ pub fn dispatch(cli: Cli) -> Result<(), CliError> {
         Command::Check(args) => check::run(&args),
         Command::Calibrate(args) => calibrate::run(&args),
         Command::Solvability(args) => solvability::run(&args),
+        Command::Sweep(args) => sweep::run(&args),
     }
 }

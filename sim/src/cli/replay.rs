@@ -110,13 +110,14 @@ pub fn run(args: &ReplayArgs) -> Result<(), CliError> {
         (replayed.metrics, replayed.differing, replayed.first_difference_ns);
     let replay_s = replay_started.elapsed().as_secs_f64();
     let wall_s = started.elapsed().as_secs_f64();
-    let summary = metrics.summary(&RunInfo {
+    let mut summary = metrics.summary(&RunInfo {
         world: recording.header.world_name.clone(),
         seed: recording.header.seed,
         sim_time_s: recorded_end_s(&recording),
         wall_time_s: wall_s,
         active_estimator: config.active,
     });
+    summary.overrides = settings.overrides.clone();
     let steps = recording.mrl_inputs.len();
     println!("recording        {name}");
     println!("world            {}", recording.header.world_name);

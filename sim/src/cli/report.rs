@@ -65,13 +65,14 @@ pub fn run(args: &ReportArgs) -> Result<(), CliError> {
             .map_err(|e| bad_input(anyhow::anyhow!("{name}: {e}")))?;
     }
     let wall_s = started.elapsed().as_secs_f64();
-    let summary = metrics.summary(&RunInfo {
+    let mut summary = metrics.summary(&RunInfo {
         world: header.world_name.clone(),
         seed: header.seed,
         sim_time_s: recorded_end_s(&recording),
         wall_time_s: wall_s,
         active_estimator: config.active,
     });
+    summary.overrides = settings.overrides.clone();
     println!("recording        {name}");
     println!("world            {}", header.world_name);
     println!("seed             {}", header.seed);

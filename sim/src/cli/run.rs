@@ -33,6 +33,11 @@ pub struct RunArgs {
     /// Overrides the world's duration (s).
     #[arg(long)]
     pub duration: Option<f64>,
+    /// Overrides one key of the world before it is validated (repeatable, applied in order):
+    /// KEY is a field path as errors print it (`sensors.camera.range_sigma_m`,
+    /// `robot[2].pose.x_m`), VALUE a TOML value (`0.02`, `"pf"` or a bare word, `[1.0, 2.0]`).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -66,7 +71,7 @@ struct RecordingReport {
 }
 
 /// Installs the SIGINT handler once: the first Ctrl-C asks the run to stop, the second exits.
-fn interrupt_counter() -> Result<Arc<AtomicUsize>, CliError> {
+pub(crate) fn interrupt_counter() -> Result<Arc<AtomicUsize>, CliError> {
     let count = Arc::new(AtomicUsize::new(0));
     let seen = Arc::clone(&count);
     ctrlc::set_handler(move || {
@@ -106,23 +111,137 @@ fn rerun_output(args: &RunArgs, rrd: Option<&Path>) -> Option<RerunOutput> {
     }
 }
 
+/// A world file read and validated with its overrides, seed and duration applied.
+#[derive(Debug, Clone)]
+pub struct LoadedWorld {
+    /// The world, ready to simulate.
+    pub world: worlds::World,
+    /// The file's name as given.
+    pub file: String,
+    /// The file's text.
+    pub toml: String,
+    /// The overrides applied to it, in order.
+    pub overrides: Vec<worlds::Override>,
+}
+
+impl LoadedWorld {
+    /// Reads `path`, applies `overrides`, then `seed` and `duration_s` when given; every error is
+    /// bad input.
+    pub fn load(
+        path: &Path,
+        overrides: Vec<worlds::Override>,
+        seed: Option<u64>,
+        duration_s: Option<f64>,
+    ) -> Result<Self, CliError> {
+        let file = path.display().to_string();
+        let toml = std::fs::read_to_string(path)
+            .map_err(|e| bad_input(anyhow::anyhow!("cannot read {file}: {e}")))?;
+        let mut world = worlds::World::from_str_with(&toml, &file, &overrides).map_err(bad_input)?;
+        if let Some(seed) = seed {
+            world.settings.seed = seed;
+        }
+        if let Some(duration) = duration_s {
+            if !(duration.is_finite() && duration > 0.0) {
+                return Err(bad_input(anyhow::anyhow!(
+                    "--duration must be a positive number of seconds, got {duration}"
+                )));
+            }
+            world.settings.duration_s = duration;
+        }
+        Ok(Self {
+            world,
+            file,
+            toml,
+            overrides,
+        })
+    }
+
+    /// The overrides as `KEY=VALUE` arguments.
+    pub fn override_args(&self) -> Vec<String> {
+        self.overrides.iter().map(worlds::Override::as_arg).collect()
+    }
+}
+
+/// The `--set` arguments parsed.
+pub fn parse_overrides(args: &[String]) -> Result<Vec<worlds::Override>, CliError> {
+    args.iter()
+        .map(|a| worlds::Override::from_arg(a).map_err(bad_input))
+        .collect()
+}
+
+/// Starts recording `sim` to `mcap_path` and `rerun`, with the run's settings in the header.
+pub(crate) fn start_recorder(
+    sim: &mut Simulation,
+    loaded: &LoadedWorld,
+    mcap_path: Option<PathBuf>,
+    rerun: Option<RerunOutput>,
+) -> Result<RunRecorder, CliError> {
+    let settings = RunSettings::new(
+        &loaded.file,
+        &loaded.toml,
+        &loaded.overrides,
+        &loaded.world,
+        sim.mrl.as_ref().map(|n| n.config()),
+    );
+    let header = run_header(sim, settings.to_json());
+    let options = RecordOptions {
+        mcap_path,
+        rerun,
+        mcap: McapConfig::default(),
+    };
+    RunRecorder::start(sim, header, &options).map_err(failed)
+}
+
+/// How a [`step_loop`] ended.
+pub(crate) struct LoopEnd {
+    /// The error that stopped it, if one did.
+    pub error: Option<CliError>,
+    /// Whether a stop was asked for (`stop` > 0) before the end.
+    pub interrupted: bool,
+}
+
+/// Steps `sim` to the world's duration, recording each step, until an error or a stop request;
+/// `progress` is called after every step.
+pub(crate) fn step_loop(
+    sim: &mut Simulation,
+    recorder: &mut Option<RunRecorder>,
+    stop: &AtomicUsize,
+    mut progress: impl FnMut(&Simulation),
+) -> LoopEnd {
+    let total_steps = (sim.world().settings.duration_s / sim.dt_s()).round() as u64;
+    for _ in 0..total_steps {
+        if stop.load(Ordering::SeqCst) > 0 {
+            return LoopEnd {
+                error: None,
+                interrupted: true,
+            };
+        }
+        if let Err(e) = sim.step() {
+            return LoopEnd {
+                error: Some(failed(e)),
+                interrupted: false,
+            };
+        }
+        if let Some(r) = recorder.as_mut()
+            && let Err(e) = r.record(sim)
+        {
+            return LoopEnd {
+                error: Some(failed(anyhow::Error::new(e).context("recording the run"))),
+                interrupted: false,
+            };
+        }
+        progress(sim);
+    }
+    LoopEnd {
+        error: None,
+        interrupted: false,
+    }
+}
+
 /// Runs the world.
 pub fn run(args: &RunArgs) -> Result<(), CliError> {
-    let world_file = args.world.display().to_string();
-    let world_toml = std::fs::read_to_string(&args.world)
-        .map_err(|e| bad_input(anyhow::anyhow!("cannot read {world_file}: {e}")))?;
-    let mut world = worlds::World::from_str(&world_toml, &world_file).map_err(bad_input)?;
-    if let Some(seed) = args.seed {
-        world.settings.seed = seed;
-    }
-    if let Some(duration) = args.duration {
-        if !(duration.is_finite() && duration > 0.0) {
-            return Err(bad_input(anyhow::anyhow!(
-                "--duration must be a positive number of seconds, got {duration}"
-            )));
-        }
-        world.settings.duration_s = duration;
-    }
+    let loaded = LoadedWorld::load(&args.world, parse_overrides(&args.set)?, args.seed, args.duration)?;
+    let world = &loaded.world;
     let out_dir = args
         .out
         .clone()
@@ -132,7 +251,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     let rerun = rerun_output(args, rrd_path.as_deref());
     let recording = mcap_path.is_some() || rerun.is_some();
 
-    let mut sim = Simulation::with_mrl_input_log(&world, recording).map_err(bad_input)?;
+    let mut sim = Simulation::with_mrl_input_log(world, recording).map_err(bad_input)?;
     let interrupts = interrupt_counter()?;
     let duration_s = world.settings.duration_s;
     let bar = if args.quiet {
@@ -148,48 +267,20 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     let mut recorder = if recording {
         std::fs::create_dir_all(&out_dir)
             .map_err(|e| failed(anyhow::anyhow!("cannot create {}: {e}", out_dir.display())))?;
-        let settings = RunSettings::new(
-            &world_file,
-            &world_toml,
-            &world,
-            sim.mrl.as_ref().map(|n| n.config()),
-        );
-        let header = run_header(&sim, settings.to_json());
-        let options = RecordOptions {
-            mcap_path: mcap_path.clone(),
-            rerun: rerun.clone(),
-            mcap: McapConfig::default(),
-        };
-        Some(RunRecorder::start(&mut sim, header, &options).map_err(failed)?)
+        Some(start_recorder(&mut sim, &loaded, mcap_path.clone(), rerun.clone())?)
     } else {
         None
     };
     let mut shown = 0u64;
-    let total_steps = (duration_s / sim.dt_s()).round() as u64;
-    let mut interrupted = false;
-    let mut step_error = None;
-    for _ in 0..total_steps {
-        if interrupts.load(Ordering::SeqCst) > 0 {
-            interrupted = true;
-            break;
-        }
-        if let Err(e) = sim.step() {
-            step_error = Some(failed(e));
-            break;
-        }
-        if let Some(r) = recorder.as_mut()
-            && let Err(e) = r.record(&mut sim)
-        {
-            step_error = Some(failed(anyhow::Error::new(e).context("recording the run")));
-            break;
-        }
+    let end = step_loop(&mut sim, &mut recorder, &interrupts, |sim| {
         let tenths = (sim.now_s() * 10.0) as u64;
         if tenths != shown {
             shown = tenths;
             bar.set_position(tenths);
             bar.set_message(format!("{:.1} / {:.1} s", sim.now_s(), duration_s));
         }
-    }
+    });
+    let (step_error, interrupted) = (end.error, end.interrupted);
     bar.finish_and_clear();
     let loop_s = started.elapsed().as_secs_f64();
     let reason = match (&step_error, interrupted) {
@@ -253,7 +344,8 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     if let Some(e) = step_error {
         return Err(e);
     }
-    if let Some(summary) = sim.summary(wall_s) {
+    if let Some(mut summary) = sim.summary(wall_s) {
+        summary.overrides = loaded.override_args();
         std::fs::create_dir_all(&out_dir)
             .map_err(|e| failed(anyhow::anyhow!("cannot create {}: {e}", out_dir.display())))?;
         let path = out_dir.join("summary.json");

@@ -257,11 +257,12 @@ impl RunSettings {
             .map_err(|e| RecordingError::InvalidHeader {
                 reason: format!("a recorded override does not parse: {e}"),
             })?;
-        let mut world = World::from_str_with(&self.world_toml, &self.world_file, &overrides).map_err(|e| {
-            RecordingError::InvalidHeader {
-                reason: format!("the recorded world does not parse: {e}"),
-            }
-        })?;
+        let mut world =
+            World::from_str_with(&self.world_toml, &self.world_file, &overrides).map_err(|e| {
+                RecordingError::InvalidHeader {
+                    reason: format!("the recorded world does not parse: {e}"),
+                }
+            })?;
         world.settings.seed = self.seed;
         world.settings.duration_s = self.duration_s;
         Ok(world)

@@ -33,11 +33,11 @@ pub use formation::{FormationSpec, MIN_RELATIVE_HEIGHT, THESIS_SIDES_M};
 pub use formation_control::{DEFAULT_FORMATION_RATE_HZ, FormationControl};
 pub use localization::{Estimator, Localization, MRL_POSE_HISTORY_LEN};
 pub use overrides::Override;
-pub use sweep::{Axis, Bound, Claim, MAX_SWEEP_RUNS, Sweep, SweepValue};
 pub use quadrotor::{Feedback, GRAVITY_M_S2, Pose3, QuadrotorSpec};
 pub use recording::Recording;
 pub use robot::{Chassis, PATH_START_TOLERANCE_M, PathFrame, Pose2, RobotSpec, THESIS_ROBOT_SPEED_MPS};
 pub use sensors::{CameraSensor, EncoderSensor, LrfSensor, MAX_LRF_BEAMS, Sensors};
+pub use sweep::{Axis, Bound, Claim, MAX_SWEEP_RUNS, Sweep, SweepValue};
 pub use walls::{
     Corridor, DEFAULT_WALL_HEIGHT_M, DEFAULT_WALL_THICKNESS_M, MAX_CORRIDOR_TURN_DEG, Wall, WallSegment,
 };

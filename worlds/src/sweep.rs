@@ -292,7 +292,11 @@ impl Reader<'_> {
                     field: field.key(name).to_string(),
                     message: format!(
                         "unknown field `{name}`, expected one of {}",
-                        allowed.iter().map(|k| format!("`{k}`")).collect::<Vec<_>>().join(", ")
+                        allowed
+                            .iter()
+                            .map(|k| format!("`{k}`"))
+                            .collect::<Vec<_>>()
+                            .join(", ")
                     ),
                 });
             }
@@ -325,7 +329,9 @@ impl Reader<'_> {
         match self.value(item, field)? {
             SweepValue::Integer(i) => Ok(i as f64),
             SweepValue::Float(f) if f.is_finite() => Ok(f),
-            SweepValue::Float(f) => Err(self.out_of_range(&item.span(), field, format!("must be finite, got {f}"))),
+            SweepValue::Float(f) => {
+                Err(self.out_of_range(&item.span(), field, format!("must be finite, got {f}")))
+            }
             _ => Err(self.wrong_type(item, field, "a number")),
         }
     }
@@ -333,7 +339,9 @@ impl Reader<'_> {
     fn seed(&self, item: &Item<'_>, field: &FieldPath) -> Result<u64, WorldError> {
         match self.value(item, field)? {
             SweepValue::Integer(i) if i >= 0 => Ok(i as u64),
-            SweepValue::Integer(i) => Err(self.out_of_range(&item.span(), field, format!("must be ≥ 0, got {i}"))),
+            SweepValue::Integer(i) => {
+                Err(self.out_of_range(&item.span(), field, format!("must be ≥ 0, got {i}")))
+            }
             _ => Err(self.wrong_type(item, field, "an integer")),
         }
     }
@@ -374,7 +382,9 @@ impl Reader<'_> {
         let name = self.string(name_item, &hp.key("name"))?;
         let name_ok = !name.is_empty()
             && !name.starts_with('.')
-            && name.chars().all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c));
+            && name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c));
         if !name_ok {
             return Err(self.out_of_range(
                 &name_item.span(),
@@ -438,7 +448,10 @@ impl Reader<'_> {
                 .collect::<Result<Vec<_>, _>>()?,
             DeValue::Table(t) => {
                 self.only_keys(t, field, &["first", "count"])?;
-                let first = self.seed(self.required(t, &item.span(), field, "first")?, &field.key("first"))?;
+                let first = self.seed(
+                    self.required(t, &item.span(), field, "first")?,
+                    &field.key("first"),
+                )?;
                 let count_item = self.required(t, &item.span(), field, "count")?;
                 let count = self.seed(count_item, &field.key("count"))?;
                 if count > MAX_SWEEP_RUNS {
@@ -448,7 +461,10 @@ impl Reader<'_> {
                         format!("at most {MAX_SWEEP_RUNS}, got {count}"),
                     ));
                 }
-                if first.checked_add(count).is_none_or(|end| end > i64::MAX as u64 + 1) {
+                if first
+                    .checked_add(count)
+                    .is_none_or(|end| end > i64::MAX as u64 + 1)
+                {
                     return Err(self.out_of_range(
                         &item.span(),
                         field,
@@ -460,7 +476,11 @@ impl Reader<'_> {
             _ => return Err(self.wrong_type(item, field, "a list of seeds or { first, count }")),
         };
         if seeds.is_empty() {
-            return Err(self.out_of_range(&item.span(), field, "no seeds: a sweep needs at least one".to_owned()));
+            return Err(self.out_of_range(
+                &item.span(),
+                field,
+                "no seeds: a sweep needs at least one".to_owned(),
+            ));
         }
         let mut sorted = seeds.clone();
         sorted.sort_unstable();
@@ -511,7 +531,11 @@ impl Reader<'_> {
                 return Err(self.wrong_type(values_item, &vp, "an array of values"));
             };
             if values.is_empty() {
-                return Err(self.out_of_range(&values_item.span(), &vp, "no values: an axis needs at least one".to_owned()));
+                return Err(self.out_of_range(
+                    &values_item.span(),
+                    &vp,
+                    "no values: an axis needs at least one".to_owned(),
+                ));
             }
             let mut axis = Axis {
                 key: String::new(),
@@ -522,7 +546,11 @@ impl Reader<'_> {
                 let o = self.override_of(&key, v, &vp.index(j))?;
                 let value = self.value(v, &vp.index(j))?;
                 if let Some(k) = axis.values.iter().position(|w| w.same_as(&value)) {
-                    return Err(self.inconsistent(&v.span(), &vp.index(j), format!("the same value as {}", vp.index(k))));
+                    return Err(self.inconsistent(
+                        &v.span(),
+                        &vp.index(j),
+                        format!("the same value as {}", vp.index(k)),
+                    ));
                 }
                 // A key or type the format refuses is the sweep file's error; a value out of its
                 // range (or inconsistent with the rest of the world) is that grid point's result.
@@ -544,7 +572,11 @@ impl Reader<'_> {
                 ));
             }
             if let Some(k) = axes.iter().position(|a| a.key == axis.key) {
-                return Err(self.inconsistent(&key_item.span(), &ap.key("key"), format!("the same key as {}", field.index(k))));
+                return Err(self.inconsistent(
+                    &key_item.span(),
+                    &ap.key("key"),
+                    format!("the same key as {}", field.index(k)),
+                ));
             }
             axes.push(axis);
         }
@@ -564,7 +596,11 @@ impl Reader<'_> {
             let cp = field.index(i);
             let span = claim_item.span();
             let t = self.table(claim_item, &cp)?;
-            self.only_keys(t, &cp, &["name", "metric", "at_most", "at_least", "in_fraction", "where"])?;
+            self.only_keys(
+                t,
+                &cp,
+                &["name", "metric", "at_most", "at_least", "in_fraction", "where"],
+            )?;
             let name = self.string(self.required(t, &span, &cp, "name")?, &cp.key("name"))?;
             let metric_item = self.required(t, &span, &cp, "metric")?;
             let metric = self.string(metric_item, &cp.key("metric"))?;
@@ -572,7 +608,11 @@ impl Reader<'_> {
                 (Some(v), None) => Bound::AtMost(self.number(v, &cp.key("at_most"))?),
                 (None, Some(v)) => Bound::AtLeast(self.number(v, &cp.key("at_least"))?),
                 (Some(_), Some(v)) => {
-                    return Err(self.inconsistent(&v.span(), &cp.key("at_least"), "give `at_most` or `at_least`, not both".to_owned()));
+                    return Err(self.inconsistent(
+                        &v.span(),
+                        &cp.key("at_least"),
+                        "give `at_most` or `at_least`, not both".to_owned(),
+                    ));
                 }
                 (None, None) => {
                     return Err(WorldError::MissingField {
@@ -587,7 +627,11 @@ impl Reader<'_> {
                 Some(v) => {
                     let f = self.number(v, &cp.key("in_fraction"))?;
                     if !(f > 0.0 && f <= 1.0) {
-                        return Err(self.out_of_range(&v.span(), &cp.key("in_fraction"), format!("must be in (0, 1], got {f}")));
+                        return Err(self.out_of_range(
+                            &v.span(),
+                            &cp.key("in_fraction"),
+                            format!("must be in (0, 1], got {f}"),
+                        ));
                     }
                     f
                 }
@@ -598,14 +642,19 @@ impl Reader<'_> {
                 for (key, value) in self.table(w, &wp)?.iter() {
                     let name: &str = key.get_ref();
                     let kp = wp.key(name);
-                    let canonical = FieldPath::parse(name).map(|p| p.to_string()).unwrap_or_else(|_| name.to_owned());
+                    let canonical = FieldPath::parse(name)
+                        .map(|p| p.to_string())
+                        .unwrap_or_else(|_| name.to_owned());
                     let Some(axis) = axes.iter().find(|a| a.key == canonical) else {
                         return Err(self.inconsistent(
                             &key.span(),
                             &kp,
                             format!(
                                 "`{name}` is not an axis of this sweep (axes: {})",
-                                axes.iter().map(|a| format!("`{}`", a.key)).collect::<Vec<_>>().join(", ")
+                                axes.iter()
+                                    .map(|a| format!("`{}`", a.key))
+                                    .collect::<Vec<_>>()
+                                    .join(", ")
                             ),
                         ));
                     };
@@ -614,7 +663,10 @@ impl Reader<'_> {
                         return Err(self.inconsistent(
                             &value.span(),
                             &kp,
-                            format!("{} is not one of the axis' values, so the claim would never be checked", v.toml_text()),
+                            format!(
+                                "{} is not one of the axis' values, so the claim would never be checked",
+                                v.toml_text()
+                            ),
                         ));
                     }
                     only_where.push((canonical, v));

@@ -267,7 +267,12 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     let mut recorder = if recording {
         std::fs::create_dir_all(&out_dir)
             .map_err(|e| failed(anyhow::anyhow!("cannot create {}: {e}", out_dir.display())))?;
-        Some(start_recorder(&mut sim, &loaded, mcap_path.clone(), rerun.clone())?)
+        Some(start_recorder(
+            &mut sim,
+            &loaded,
+            mcap_path.clone(),
+            rerun.clone(),
+        )?)
     } else {
         None
     };

@@ -46,7 +46,12 @@ pub struct SweepArgs {
     #[arg(long, requires = "slurm")]
     pub shards: Option<usize>,
     /// An argument for both `sbatch` calls (repeatable), e.g. `--sbatch-arg=--partition=cpu`.
-    #[arg(long = "sbatch-arg", value_name = "ARG", requires = "slurm", allow_hyphen_values = true)]
+    #[arg(
+        long = "sbatch-arg",
+        value_name = "ARG",
+        requires = "slurm",
+        allow_hyphen_values = true
+    )]
     pub sbatch_args: Vec<String>,
     /// Wait for the collect job and exit with its status.
     #[arg(long, requires = "slurm")]
@@ -70,7 +75,9 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
         return run_collect(dir);
     }
     let Some(sweep_file) = &args.sweep else {
-        return Err(bad_input(anyhow::anyhow!("mrl sweep needs a sweep file or `collect DIR`")));
+        return Err(bad_input(anyhow::anyhow!(
+            "mrl sweep needs a sweep file or `collect DIR`"
+        )));
     };
     let sweep = load_sweep(sweep_file).map_err(bad_input)?;
     let out_dir = args
@@ -135,7 +142,8 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
 
 /// `mrl sweep collect DIR`.
 fn run_collect(dir: &Path) -> Result<(), CliError> {
-    let outcome = collect(dir).map_err(|e| failed(anyhow::Error::new(e).context(format!("collecting {}", dir.display()))))?;
+    let outcome = collect(dir)
+        .map_err(|e| failed(anyhow::Error::new(e).context(format!("collecting {}", dir.display()))))?;
     println!("{}", outcome.one_line());
     println!("results in {}", dir.display());
     if outcome.all_passed() {

@@ -16,7 +16,12 @@ fn default_shards(runs: usize) -> usize {
 
 /// Writes `DIR/slurm/*.sbatch`, submits them, prints the job ids and, with `--wait`, waits for
 /// the collect job and returns its status.
-pub(super) fn submit_sweep(args: &SweepArgs, sweep: &Sweep, sweep_file: &Path, out_dir: &Path) -> Result<(), CliError> {
+pub(super) fn submit_sweep(
+    args: &SweepArgs,
+    sweep: &Sweep,
+    sweep_file: &Path,
+    out_dir: &Path,
+) -> Result<(), CliError> {
     let shards = args.shards.unwrap_or_else(|| default_shards(sweep.runs()));
     if shards == 0 {
         return Err(bad_input(anyhow::anyhow!("--shards must be at least 1")));
@@ -48,7 +53,12 @@ pub(super) fn submit_sweep(args: &SweepArgs, sweep: &Sweep, sweep_file: &Path, o
         shards,
         sbatch_args: args.sbatch_args.clone(),
         shard_argv,
-        collect_argv: vec![text(&mrl), "sweep".to_owned(), "collect".to_owned(), text(&dir_abs)],
+        collect_argv: vec![
+            text(&mrl),
+            "sweep".to_owned(),
+            "collect".to_owned(),
+            text(&dir_abs),
+        ],
         name: format!("mrl-{}", sweep.name),
     };
     let submitted = submit(&job).map_err(failed)?;
@@ -59,13 +69,21 @@ pub(super) fn submit_sweep(args: &SweepArgs, sweep: &Sweep, sweep_file: &Path, o
         submitted.array_job_id,
         submitted.collect_job_id
     );
-    println!("scripts in {}; results will be in {}", dir_abs.join("slurm").display(), dir_abs.display());
+    println!(
+        "scripts in {}; results will be in {}",
+        dir_abs.join("slurm").display(),
+        dir_abs.display()
+    );
     if !args.wait {
         return Ok(());
     }
     let end = wait_for(&submitted.collect_job_id).map_err(failed)?;
     if end.success() {
-        println!("collect job {} finished; results in {}", submitted.collect_job_id, dir_abs.display());
+        println!(
+            "collect job {} finished; results in {}",
+            submitted.collect_job_id,
+            dir_abs.display()
+        );
         Ok(())
     } else {
         Err(failed(anyhow::anyhow!(

@@ -1,0 +1,159 @@
+//! Sweep files: the shipped ones load, and a bad one is refused with FILE:LINE:COLUMN and the
+//! field before any run starts.
+
+use std::path::Path;
+
+use worlds::{Bound, Sweep, SweepValue, WORLDS_DIR};
+
+const GOOD: &str = r#"[sweep]
+name = "t"
+world = "hover.toml"
+seeds = { first = 10, count = 3 }
+set = { "world.duration_s" = 2.0 }
+
+[[axis]]
+key = "sensors.camera.range_sigma_m"
+values = [0.03, 0.06]
+
+[[axis]]
+key = "localization.particles"
+values = [250, 500]
+
+[[claim]]
+name = "EKF within 0.2 m"
+metric = "estimators.ekf.rmse_m.xyz"
+at_most = 0.2
+in_fraction = 0.5
+where = { "sensors.camera.range_sigma_m" = 0.03 }
+"#;
+
+fn load(text: &str) -> Result<Sweep, String> {
+    Sweep::from_str(text, "s.toml", Path::new(WORLDS_DIR)).map_err(|e| e.to_string())
+}
+
+fn refused(text: &str) -> String {
+    load(text).expect_err("sweep accepted")
+}
+
+#[test]
+fn a_good_sweep_has_its_grid_in_row_major_order() {
+    let s = load(GOOD).expect("valid");
+    assert_eq!(s.seeds, [10, 11, 12]);
+    assert_eq!((s.points(), s.runs()), (4, 12));
+    assert_eq!(
+        s.point_values(1),
+        [SweepValue::Float(0.03), SweepValue::Integer(500)]
+    );
+    assert_eq!(
+        s.point_values(2),
+        [SweepValue::Float(0.06), SweepValue::Integer(250)]
+    );
+    assert_eq!(s.run(7), (2, 11));
+    let args: Vec<String> = s.point_overrides(3).iter().map(|o| o.as_arg()).collect();
+    assert_eq!(
+        args,
+        [
+            "world.duration_s=2.0",
+            "sensors.camera.range_sigma_m=0.06",
+            "localization.particles=500"
+        ]
+    );
+    let c = &s.claims[0];
+    assert_eq!(c.bound, Bound::AtMost(0.2));
+    assert!(c.applies_to(&s.axes, &s.point_values(0)));
+    assert!(!c.applies_to(&s.axes, &s.point_values(2)));
+    assert_eq!(c.metric_at.to_string(), "s.toml:17:10");
+}
+
+#[test]
+fn the_shipped_sweeps_load() {
+    let dir = Path::new(WORLDS_DIR).join("sweeps");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).expect("worlds/sweeps") {
+        let path = entry.expect("entry").path();
+        if path.extension().is_some_and(|x| x == "toml") {
+            Sweep::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+            n += 1;
+        }
+    }
+    assert!(n >= 3, "{n} sweeps in {}", dir.display());
+}
+
+#[test]
+fn an_unknown_axis_key_is_refused_at_its_value() {
+    let e = refused(&GOOD.replace(
+        "key = \"sensors.camera.range_sigma_m\"",
+        "key = \"sensors.camera.range_sigma\"",
+    ));
+    assert!(
+        e.starts_with("s.toml:9:11 (axis[1].values[1]): sensors.camera.range_sigma: unknown field"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_value_of_the_wrong_type_is_refused() {
+    let e = refused(&GOOD.replace("values = [250, 500]", "values = [250, \"many\"]"));
+    assert!(
+        e.starts_with("s.toml:13:16 (axis[2].values[2]): localization.particles: "),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_value_out_of_range_is_left_to_its_runs() {
+    let s = load(&GOOD.replace("values = [0.03, 0.06]", "values = [0.03, -1.0]")).expect("valid sweep");
+    assert_eq!(s.axes[0].values[1], SweepValue::Float(-1.0));
+}
+
+#[test]
+fn empty_values_and_zero_seeds_are_refused() {
+    let e = refused(&GOOD.replace("values = [250, 500]", "values = []"));
+    assert!(e.starts_with("s.toml:13:10: axis[2].values: no values"), "{e}");
+    let e = refused(&GOOD.replace("count = 3", "count = 0"));
+    assert!(e.starts_with("s.toml:4:9: sweep.seeds: no seeds"), "{e}");
+    let e = refused(&GOOD.replace("seeds = { first = 10, count = 3 }", "seeds = [1, 2, 1]"));
+    assert!(e.contains("seed 1 is listed twice"), "{e}");
+}
+
+#[test]
+fn a_world_that_does_not_exist_is_refused_at_its_path() {
+    let e = refused(&GOOD.replace("world = \"hover.toml\"", "world = \"nowhere.toml\""));
+    assert!(
+        e.starts_with("s.toml:3:9: sweep.world: cannot read world file "),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_bad_claim_is_refused() {
+    let e = refused(&GOOD.replace("at_most = 0.2", "at_most = 0.2\nat_least = 0.1"));
+    assert!(
+        e.contains("claim[1].at_least: give `at_most` or `at_least`, not both"),
+        "{e}"
+    );
+    let e = refused(&GOOD.replace("in_fraction = 0.5", "in_fraction = 1.5"));
+    assert!(
+        e.starts_with("s.toml:19:15: claim[1].in_fraction: must be in (0, 1]"),
+        "{e}"
+    );
+    let e = refused(&GOOD.replace("= 0.03 }", "= 0.04 }"));
+    assert!(e.contains("not one of the axis' values"), "{e}");
+    let e = refused(&GOOD.replace("where = { \"sensors", "where = { \"sensor"));
+    assert!(e.contains("is not an axis of this sweep"), "{e}");
+}
+
+#[test]
+fn unknown_keys_and_bad_syntax_are_refused_with_their_place() {
+    let e = refused(&GOOD.replace("[[claim]]", "[[claims]]"));
+    assert!(
+        e.starts_with("s.toml:15:3: claims: unknown field `claims`"),
+        "{e}"
+    );
+    let e = refused(&GOOD.replace("name = \"t\"", "name = \"t\"\nnmae = \"u\""));
+    assert!(e.starts_with("s.toml:3:1: sweep.nmae: unknown field"), "{e}");
+    let e = refused(&GOOD.replace("name = \"t\"", "name = \"../t\""));
+    assert!(e.contains("sweep.name: \"../t\": must be letters"), "{e}");
+    let e = refused("[sweep\nname = 1");
+    assert!(e.starts_with("s.toml:1:7: "), "{e}");
+}

@@ -157,3 +157,45 @@ fn unknown_keys_and_bad_syntax_are_refused_with_their_place() {
     let e = refused("[sweep\nname = 1");
     assert!(e.starts_with("s.toml:1:7: "), "{e}");
 }
+
+#[test]
+fn the_reference_documents_every_sweep_key() {
+    let readme = include_str!("../README.md");
+    let start = readme.find("## Sweep files").expect("README has a sweep section");
+    let section = &readme[start..];
+    let section = &section[..section[3..].find("\n## ").map_or(section.len(), |i| i + 3)];
+    for key in [
+        "[sweep]",
+        "name",
+        "world",
+        "seeds",
+        "first",
+        "count",
+        "set",
+        "[[axis]]",
+        "key",
+        "values",
+        "[[claim]]",
+        "metric",
+        "at_most",
+        "at_least",
+        "in_fraction",
+        "where",
+    ] {
+        assert!(
+            section.contains(&format!("`{key}`")),
+            "the sweep section does not document `{key}`"
+        );
+    }
+    // The parser refuses what the section does not list: an unknown key at each level.
+    for (from, to) in [
+        ("name = \"t\"", "name = \"t\"\nzz = 1"),
+        (
+            "key = \"localization.particles\"",
+            "key = \"localization.particles\"\nzz = 1",
+        ),
+        ("at_most = 0.2", "at_most = 0.2\nzz = 1"),
+    ] {
+        assert!(refused(&GOOD.replace(from, to)).contains("unknown field `zz`"));
+    }
+}

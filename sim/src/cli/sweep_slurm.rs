@@ -2,6 +2,7 @@
 //! that runs after them, submitted with `sbatch`.
 
 use std::path::Path;
+use std::time::Duration;
 
 use worlds::Sweep;
 
@@ -77,8 +78,8 @@ pub(super) fn submit_sweep(
     if !args.wait {
         return Ok(());
     }
-    let end = wait_for(&submitted.collect_job_id).map_err(failed)?;
-    if end.success() {
+    let end = wait_for(&submitted.collect_job_id, Duration::from_millis(500), None).map_err(failed)?;
+    if end.succeeded() {
         println!(
             "collect job {} finished; results in {}",
             submitted.collect_job_id,
@@ -87,8 +88,10 @@ pub(super) fn submit_sweep(
         Ok(())
     } else {
         Err(failed(anyhow::anyhow!(
-            "collect job {} ended {end}; see {} and {}",
+            "collect job {} ended {} (exit code {}); see {} and {}",
             submitted.collect_job_id,
+            end.state,
+            end.exit_status(),
             dir_abs.join("slurm").display(),
             dir_abs.join("report.md").display()
         )))

@@ -9,6 +9,7 @@ use serde_json::Value;
 use worlds::{Bound, Sweep, SweepValue, World};
 
 use crate::Simulation;
+use crate::sweep::slurm::shell_quote;
 
 /// Format tag of `sweep.json`.
 pub const PLAN_FORMAT: &str = "mrl-sweep-1";
@@ -153,19 +154,6 @@ fn toml_json(text: &str) -> Value {
     }
 }
 
-/// Quotes `arg` for a POSIX shell when it needs it.
-pub fn shell_quote(arg: &str) -> String {
-    let plain = !arg.is_empty()
-        && arg
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || "-_./=:,+@%".contains(c));
-    if plain {
-        arg.to_owned()
-    } else {
-        format!("'{}'", arg.replace('\'', r"'\''"))
-    }
-}
-
 /// The `mrl run` command that reproduces run `run` of `sweep` alone (same summary, bit for bit,
 /// but the wall-clock fields).
 pub fn run_command(sweep: &Sweep, run: usize) -> String {
@@ -241,19 +229,4 @@ fn metric_names(world: &World) -> anyhow::Result<Option<Vec<String>>> {
             .map(|c| c.0)
             .collect(),
     ))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn quotes_only_what_a_shell_would_split() {
-        assert_eq!(shell_quote("worlds/rt_circle.toml"), "worlds/rt_circle.toml");
-        assert_eq!(shell_quote("a.b=0.05"), "a.b=0.05");
-        assert_eq!(shell_quote("k=\"pf\""), "'k=\"pf\"'");
-        assert_eq!(shell_quote("k=[1.0, 2.0]"), "'k=[1.0, 2.0]'");
-        assert_eq!(shell_quote("it's"), r"'it'\''s'");
-        assert_eq!(shell_quote(""), "''");
-    }
 }

@@ -19,6 +19,7 @@ pub mod robot;
 pub mod scheduler;
 pub mod sensors;
 pub mod simulation;
+pub mod sweep;
 
 /// The global allocator of `mrl` and of the benches and examples that time what it does
 /// (`#[global_allocator] static GLOBAL: sim::Allocator = sim::ALLOCATOR;`): mimalloc rather

@@ -1,0 +1,245 @@
+//! `report.md`: the sweep, its run counts, each claim per grid point, and every failed run
+//! with its error and the command that reproduces it.
+
+use std::fmt::Write as _;
+use std::fs::File;
+use std::io::{BufWriter, Write as _};
+use std::path::Path;
+
+use super::CollectOutcome;
+use super::claims::ClaimOutcome;
+use super::error::CollectError;
+use super::plan::{SweepPlan, display_json};
+use super::record::RunRecord;
+
+/// Integers as comma-separated ranges of consecutive values, in their order:
+/// `[1, 2, 3, 7, 9, 10]` is `1-3, 7, 9-10`.
+pub fn ranges(values: &[u64]) -> String {
+    let mut out = String::new();
+    let mut i = 0;
+    while i < values.len() {
+        let start = values[i];
+        let mut end = start;
+        while i + 1 < values.len() && end.checked_add(1) == Some(values[i + 1]) {
+            i += 1;
+            end = values[i];
+        }
+        if !out.is_empty() {
+            out.push_str(", ");
+        }
+        if end == start {
+            let _ = write!(out, "{start}");
+        } else {
+            let _ = write!(out, "{start}-{end}");
+        }
+        i += 1;
+    }
+    out
+}
+
+/// Text for a Markdown table cell: `|` escaped, line breaks as spaces.
+fn cell(s: &str) -> String {
+    s.replace('|', "\\|").replace(['\r', '\n'], " ")
+}
+
+/// A fenced code block around `body`, its fence longer than any backtick run inside.
+fn code_block(out: &mut String, info: &str, body: &str) {
+    let mut longest = 0;
+    let mut run = 0;
+    for c in body.chars() {
+        run = if c == '`' { run + 1 } else { 0 };
+        longest = longest.max(run);
+    }
+    let fence = "`".repeat(longest.max(2) + 1);
+    let _ = writeln!(out, "{fence}{info}\n{}\n{fence}", body.trim_end_matches('\n'));
+}
+
+/// The claim's table: one row per covered point.
+fn claim_section(out: &mut String, plan: &SweepPlan, claim: &ClaimOutcome) {
+    let verdict = if claim.holds() { "holds" } else { "FAILS" };
+    let _ = writeln!(out, "### {}: {verdict}\n", claim.name);
+    let where_text = plan
+        .claims
+        .iter()
+        .find(|c| c.name == claim.name)
+        .map(|c| {
+            c.restrict_to
+                .iter()
+                .map(|r| format!("`{} = {}`", r.key, display_json(&r.value)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        })
+        .unwrap_or_default();
+    let _ = writeln!(
+        out,
+        "`{} {}` in at least {} of the planned runs at every grid point{}.\n",
+        claim.metric,
+        claim.bound,
+        claim.in_fraction,
+        if where_text.is_empty() {
+            String::new()
+        } else {
+            format!(" with {where_text}")
+        }
+    );
+    if claim.points.is_empty() {
+        let _ = writeln!(out, "The claim covers no grid point, so it does not hold.\n");
+        return;
+    }
+    let mut header = String::from("| point |");
+    let mut rule = String::from("|---:|");
+    for axis in &plan.axes {
+        let _ = write!(header, " {} |", cell(&axis.key));
+        rule.push_str("---|");
+    }
+    header.push_str(" k/n | fraction | required | result |");
+    rule.push_str("---:|---:|---:|---|");
+    let _ = writeln!(out, "{header}\n{rule}");
+    for p in &claim.points {
+        let _ = write!(out, "| {} |", p.point);
+        for v in plan.point_values(p.point) {
+            let _ = write!(out, " {} |", cell(&display_json(v)));
+        }
+        let _ = writeln!(
+            out,
+            " {}/{} | {:.3} | {} | {} |",
+            p.passing_runs,
+            p.planned_runs,
+            p.fraction,
+            claim.in_fraction,
+            if p.holds { "pass" } else { "FAIL" }
+        );
+    }
+    out.push('\n');
+}
+
+/// The header part of the report: the sweep, the counts and the claims.
+pub fn head(plan: &SweepPlan, outcome: &CollectOutcome, missing_runs: &[u64]) -> String {
+    let mut out = String::new();
+    let _ = writeln!(out, "# Sweep {}\n", plan.name);
+    let _ = writeln!(out, "- world: `{}`", plan.world);
+    if let Some(sweep_file) = &plan.sweep_file {
+        let _ = writeln!(out, "- sweep file: `{sweep_file}`");
+    }
+    let _ = writeln!(out, "- seeds ({}): {}", plan.seeds.len(), ranges(&plan.seeds));
+    if plan.set.is_empty() {
+        let _ = writeln!(out, "- set: none");
+    } else {
+        let _ = writeln!(out, "- set:");
+        for s in &plan.set {
+            let _ = writeln!(out, "  - `{} = {}`", s.key, s.value);
+        }
+    }
+    if plan.axes.is_empty() {
+        let _ = writeln!(out, "- axes: none (one grid point)");
+    } else {
+        let _ = writeln!(out, "- axes ({} grid points):", plan.points());
+        for a in &plan.axes {
+            let values: Vec<String> = a.values.iter().map(|v| v.to_string()).collect();
+            let _ = writeln!(out, "  - `{}`: {}", a.key, values.join(", "));
+        }
+    }
+    let o = outcome;
+    let _ = writeln!(out, "\n## Runs\n");
+    let _ = writeln!(
+        out,
+        "| planned | recorded | ok | failed | missing |\n|---:|---:|---:|---:|---:|"
+    );
+    let _ = writeln!(
+        out,
+        "| {} | {} | {} | {} | {} |\n",
+        o.runs_planned, o.runs_recorded, o.runs_ok, o.runs_failed, o.runs_missing
+    );
+    if o.duplicate_records > 0 || o.torn_lines > 0 {
+        let _ = writeln!(
+            out,
+            "Records of a run already recorded, dropped: {}. Cut-off last lines ignored: {}.\n",
+            o.duplicate_records, o.torn_lines
+        );
+    }
+    if !missing_runs.is_empty() {
+        let _ = writeln!(out, "Missing runs: {}.\n", ranges(missing_runs));
+    }
+    let _ = writeln!(out, "## Claims\n");
+    if o.claims.is_empty() {
+        let _ = writeln!(out, "The sweep makes no claim.\n");
+    } else {
+        let _ = writeln!(
+            out,
+            "{} of {} claims hold.\n",
+            o.claims_checked - o.claims_failed,
+            o.claims_checked
+        );
+        for claim in &o.claims {
+            claim_section(&mut out, plan, claim);
+        }
+    }
+    let _ = writeln!(out, "## Failed runs\n");
+    if o.runs_failed == 0 {
+        let _ = writeln!(out, "None.");
+    }
+    out
+}
+
+/// One failed run's section.
+pub fn failed_run(record: &RunRecord) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "### Run {} (point {}, seed {})\n",
+        record.run, record.point, record.seed
+    );
+    code_block(
+        &mut out,
+        "text",
+        record.error.as_deref().unwrap_or("(no error given)"),
+    );
+    out.push('\n');
+    code_block(
+        &mut out,
+        "sh",
+        record.command.as_deref().unwrap_or("(no command given)"),
+    );
+    out
+}
+
+/// Writes the report: [`head`], then the failed runs, each fetched by `fetch` from its
+/// handle in `failed_runs` (in run order), so that no more than one is held at a time.
+pub fn write_report<H>(
+    path: &Path,
+    plan: &SweepPlan,
+    outcome: &CollectOutcome,
+    missing_runs: &[u64],
+    failed_runs: &[H],
+    mut fetch: impl FnMut(&H) -> Result<RunRecord, CollectError>,
+) -> Result<(), CollectError> {
+    let mut out = BufWriter::new(File::create(path).map_err(CollectError::io(path))?);
+    out.write_all(head(plan, outcome, missing_runs).as_bytes())
+        .map_err(CollectError::io(path))?;
+    for (i, handle) in failed_runs.iter().enumerate() {
+        let record = fetch(handle)?;
+        let separator = if i > 0 { "\n" } else { "" };
+        out.write_all(format!("{separator}{}", failed_run(&record)).as_bytes())
+            .map_err(CollectError::io(path))?;
+    }
+    out.flush().map_err(CollectError::io(path))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn consecutive_runs_collapse_to_ranges() {
+        assert_eq!(ranges(&[1, 2, 3, 7, 9, 10]), "1-3, 7, 9-10");
+        assert_eq!(ranges(&[]), "");
+        assert_eq!(ranges(&[5]), "5");
+    }
+
+    #[test]
+    fn code_fence_outgrows_backticks_in_the_body() {
+        let mut out = String::new();
+        code_block(&mut out, "", "a ```` b");
+        assert!(out.starts_with("`````\n"), "{out}");
+    }
+}

@@ -49,6 +49,12 @@ impl SweepValue {
         }
     }
 
+    /// The value of TOML value text (an [`Override::value`]), `None` when it is not one.
+    pub fn from_toml_text(text: &str) -> Option<Self> {
+        let mut table = toml::from_str::<toml::Table>(&format!("v = {text}")).ok()?;
+        table.remove("v").map(|v| Self::from_toml(&v))
+    }
+
     /// The value as TOML text (what `--set KEY=...` takes).
     pub fn toml_text(&self) -> String {
         match self {

@@ -8,7 +8,7 @@ use anyhow::Context;
 use super::{CliError, bad_input, failed};
 use crate::sweep::collect::collect;
 use crate::sweep::local::{LocalOptions, check_plan, default_jobs, run_local};
-use crate::sweep::plan::{SweepPlan, load_sweep};
+use crate::sweep::plan::{load_sweep, sweep_plan};
 
 /// Arguments of `mrl sweep`.
 #[derive(Debug, clap::Args)]
@@ -92,7 +92,7 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
     if jobs == 0 {
         return Err(bad_input(anyhow::anyhow!("--jobs must be at least 1")));
     }
-    let plan = SweepPlan::new(&sweep, sweep_file);
+    let plan = sweep_plan(&sweep, sweep_file);
     let plan_json = serde_json::to_string_pretty(&plan).map_err(failed)? + "\n";
     check_plan(&out_dir, &plan_json).map_err(bad_input)?;
     if args.slurm {

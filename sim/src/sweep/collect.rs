@@ -26,6 +26,7 @@ pub use flatten::{Leaf, LeafValue, flatten_summary};
 pub use pipeline::{
     AGGREGATE_CSV, CollectOutcome, REPORT_MD, RESULTS_CSV, RESULTS_PARQUET, TIMINGS_CSV, collect,
 };
+pub use plan::{Axis as PlanAxis, Claim as PlanClaim, Setting};
 pub use plan::{Bound, SweepPlan};
 pub use record::{RunRecord, RunStatus};
 pub use table::ColumnType;

@@ -16,7 +16,7 @@ use worlds::{Sweep, World};
 use crate::Simulation;
 use crate::cli::run::{LoadedWorld, start_recorder, step_loop};
 use crate::sweep::plan::{json_value, run_command};
-use crate::sweep::record::{RunRecord, STATUS_FAILED, STATUS_OK, ShardFile, host_name, recorded_runs, shard_path};
+use crate::sweep::record::{RunRecord, RunStatus, ShardFile, host_name, recorded_runs, shard_path};
 
 /// How to run a sweep here.
 #[derive(Debug, Clone)]
@@ -89,8 +89,10 @@ pub fn run_local(sweep: &Sweep, options: &LocalOptions, stop: &AtomicUsize) -> a
     let bar = if options.progress {
         let bar = ProgressBar::new(todo.len() as u64);
         bar.set_style(
-            ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} runs, {msg} (ETA {eta})")
-                .context("progress bar template")?,
+            ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} runs, {msg} (ETA {eta})",
+            )
+            .context("progress bar template")?,
         );
         bar.set_message("0 failed");
         bar
@@ -137,7 +139,7 @@ pub fn run_local(sweep: &Sweep, options: &LocalOptions, stop: &AtomicUsize) -> a
         for record in rx {
             shard_file.append(&record)?;
             outcome.finished += 1;
-            if record.status != STATUS_OK {
+            if record.status != RunStatus::Ok {
                 outcome.failed += 1;
                 bar.set_message(format!("{} failed", outcome.failed));
             }
@@ -149,7 +151,8 @@ pub fn run_local(sweep: &Sweep, options: &LocalOptions, stop: &AtomicUsize) -> a
     bar.finish_and_clear();
     written?;
     shard_file.sync()?;
-    outcome.interrupted = stop.load(Ordering::SeqCst) > 0 && outcome.skipped + outcome.finished < outcome.runs;
+    outcome.interrupted =
+        stop.load(Ordering::SeqCst) > 0 && outcome.skipped + outcome.finished < outcome.runs;
     Ok(outcome)
 }
 
@@ -172,36 +175,41 @@ impl RunContext<'_> {
         let result = std::panic::catch_unwind(AssertUnwindSafe(|| self.simulate(run, point, seed)));
         let wall_time_s = started.elapsed().as_secs_f64();
         let (status, error, summary) = match result {
-            Ok(Ok(Some(summary))) => (STATUS_OK, None, summary),
+            Ok(Ok(Some(summary))) => (RunStatus::Ok, None, summary),
             Ok(Ok(None)) => return None,
-            Ok(Err(e)) => (STATUS_FAILED, Some(format!("{e:#}")), None),
+            Ok(Err(e)) => (RunStatus::Failed, Some(format!("{e:#}")), None),
             Err(panic) => {
                 let message = panic
                     .downcast_ref::<String>()
                     .cloned()
                     .or_else(|| panic.downcast_ref::<&str>().map(|s| (*s).to_owned()))
                     .unwrap_or_else(|| "a panic without a message".to_owned());
-                (STATUS_FAILED, Some(format!("panic: {message}")), None)
+                (RunStatus::Failed, Some(format!("panic: {message}")), None)
             }
         };
         Some(RunRecord {
-            run,
-            point,
+            run: run as u64,
+            point: point as u64,
             seed,
             values: self.sweep.point_values(point).iter().map(json_value).collect(),
-            status: status.to_owned(),
+            status,
             error,
-            command: run_command(self.sweep, run),
+            command: Some(run_command(self.sweep, run)),
             summary,
-            host: self.host.clone(),
-            shard: self.shard.clone(),
-            wall_time_s,
+            host: Some(self.host.clone()),
+            shard: Some(self.shard.clone()),
+            wall_time_s: Some(wall_time_s),
         })
     }
 
     /// The run's summary as JSON (`Some(None)` for a world that writes none), `None` when
     /// interrupted.
-    fn simulate(&self, run: usize, point: usize, seed: u64) -> anyhow::Result<Option<Option<serde_json::Value>>> {
+    fn simulate(
+        &self,
+        run: usize,
+        point: usize,
+        seed: u64,
+    ) -> anyhow::Result<Option<Option<serde_json::Value>>> {
         let overrides = self.sweep.point_overrides(point);
         let mut world = World::from_str_with(self.world_text, self.world_file, &overrides)?;
         world.settings.seed = seed;
@@ -231,8 +239,12 @@ impl RunContext<'_> {
         };
         let end = step_loop(&mut sim, &mut recorder, self.stop, |_| {});
         if let Some(r) = recorder.take() {
-            r.finish(if end.error.is_some() { "run failed" } else { "run finished" })
-                .context("finishing the recordings")?;
+            r.finish(if end.error.is_some() {
+                "run failed"
+            } else {
+                "run finished"
+            })
+            .context("finishing the recordings")?;
         }
         if let Some(e) = end.error {
             return Err(anyhow_of(e));
@@ -288,7 +300,8 @@ pub fn check_plan(out_dir: &Path, plan_json: &str) -> anyhow::Result<()> {
             out_dir.display()
         ),
         Err(_) => {
-            std::fs::create_dir_all(out_dir).with_context(|| format!("cannot create {}", out_dir.display()))?;
+            std::fs::create_dir_all(out_dir)
+                .with_context(|| format!("cannot create {}", out_dir.display()))?;
             let tmp = out_dir.join(format!("sweep.json.{}.tmp", std::process::id()));
             std::fs::write(&tmp, plan_json).with_context(|| format!("cannot write {}", tmp.display()))?;
             std::fs::rename(&tmp, &path).with_context(|| format!("cannot write {}", path.display()))

@@ -1,6 +1,6 @@
-//! One finished run of a sweep as one JSON line ([`RunRecord`]), appended and flushed to its
-//! shard's file under `DIR/runs/` ([`ShardFile`]), and the runs already recorded there
-//! ([`recorded_runs`], for `--resume`).
+//! The writing side of a sweep's run files: each finished run ([`RunRecord`]) appended as one
+//! JSON line and flushed to its shard's file under `DIR/runs/` ([`ShardFile`]), and the runs
+//! already recorded there ([`recorded_runs`], for `--resume`).
 
 use std::collections::BTreeSet;
 use std::fs::{File, OpenOptions};
@@ -8,40 +8,9 @@ use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use serde::{Deserialize, Serialize};
-use serde_json::Value;
+use serde::Deserialize;
 
-/// Status of a run that finished with a summary.
-pub const STATUS_OK: &str = "ok";
-/// Status of a run that failed (world refused, error or panic while running).
-pub const STATUS_FAILED: &str = "failed";
-
-/// One run of a sweep, as its shard file holds it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RunRecord {
-    /// Run index (`point * seeds + seed index`).
-    pub run: usize,
-    /// Grid point.
-    pub point: usize,
-    /// Seed.
-    pub seed: u64,
-    /// The axis values of the point, in axis order.
-    pub values: Vec<Value>,
-    /// [`STATUS_OK`] or [`STATUS_FAILED`].
-    pub status: String,
-    /// Why it failed.
-    pub error: Option<String>,
-    /// The `mrl run` command that reproduces it.
-    pub command: String,
-    /// Its summary.json (null when it failed, or when the world has no localisation).
-    pub summary: Option<Value>,
-    /// The machine that ran it.
-    pub host: String,
-    /// The shard that ran it, `I/N`.
-    pub shard: String,
-    /// Wall-clock time of the run, s.
-    pub wall_time_s: f64,
-}
+pub use crate::sweep::collect::{RunRecord, RunStatus};
 
 /// The folder of a sweep's run files.
 pub fn runs_dir(out_dir: &Path) -> PathBuf {
@@ -72,7 +41,8 @@ impl ShardFile {
             .open(path)
             .with_context(|| format!("cannot open {}", path.display()))?;
         if !keep {
-            file.set_len(0).with_context(|| format!("cannot empty {}", path.display()))?;
+            file.set_len(0)
+                .with_context(|| format!("cannot empty {}", path.display()))?;
         } else {
             let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
             let whole = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);

@@ -67,6 +67,45 @@ impl CollectOutcome {
     pub fn all_passed(&self) -> bool {
         self.runs_failed == 0 && self.runs_missing == 0 && self.claims_failed == 0
     }
+
+    /// `N runs: N ok, N failed, N missing; claims: N of N hold`.
+    pub fn one_line(&self) -> String {
+        format!(
+            "{} runs planned: {} ok, {} failed, {} missing; claims: {} of {} hold",
+            self.runs_planned,
+            self.runs_ok,
+            self.runs_failed,
+            self.runs_missing,
+            self.claims_checked - self.claims_failed,
+            self.claims_checked
+        )
+    }
+
+    /// What keeps the sweep from passing, e.g. `2 runs failed, 1 claim failed` (empty when it
+    /// passed).
+    pub fn problems(&self) -> String {
+        let mut out = Vec::new();
+        let plural = |n: u64| if n == 1 { "" } else { "s" };
+        if self.runs_failed > 0 {
+            out.push(format!(
+                "{} run{} failed",
+                self.runs_failed,
+                plural(self.runs_failed)
+            ));
+        }
+        if self.runs_missing > 0 {
+            out.push(format!(
+                "{} run{} missing",
+                self.runs_missing,
+                plural(self.runs_missing)
+            ));
+        }
+        if self.claims_failed > 0 {
+            let n = self.claims_failed as u64;
+            out.push(format!("{n} claim{} failed", plural(n)));
+        }
+        out.join(", ")
+    }
 }
 
 /// An axis value as stored in its column.

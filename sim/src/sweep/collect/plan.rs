@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 use super::error::CollectError;
@@ -21,7 +21,7 @@ pub const PLAN_FILE: &str = "sweep.json";
 /// Run `r` is grid point `r / seeds.len()` with seed `seeds[r % seeds.len()]`; grid points
 /// are row-major over the axes (the first axis varies slowest). Without axes there is one
 /// point.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SweepPlan {
     /// Always [`PLAN_FORMAT`].
     pub format: String,
@@ -48,7 +48,7 @@ pub struct SweepPlan {
 }
 
 /// One `key = value` world setting.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Setting {
     /// Dotted world key (`sensors.camera.range_sigma_m`).
     pub key: String,
@@ -57,7 +57,7 @@ pub struct Setting {
 }
 
 /// One axis of the grid.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Axis {
     /// Dotted world key.
     pub key: String,
@@ -67,7 +67,7 @@ pub struct Axis {
 
 /// A claim: at the grid points its `where` selects, at least `in_fraction` of the planned
 /// runs must be ok with the metric within the bound.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Claim {
     /// The claim's name.
     pub name: String,

@@ -1,10 +1,10 @@
 //! One run record: a line of a sweep's `runs/*.jsonl` files.
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 /// How a run ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum RunStatus {
     /// The run finished and wrote its summary.
@@ -23,9 +23,9 @@ impl RunStatus {
     }
 }
 
-/// A finished run as the sweep runner appends it (fields the collect does not use, such as
-/// `values`, are ignored).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+/// A finished run as the sweep runner appends it, one JSON line (the collect does not read
+/// `values`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunRecord {
     /// Run index in the plan.
     pub run: u64,
@@ -33,6 +33,9 @@ pub struct RunRecord {
     pub point: u64,
     /// World seed.
     pub seed: u64,
+    /// The grid point's axis values, in axis order.
+    #[serde(default)]
+    pub values: Vec<Value>,
     /// How the run ended.
     pub status: RunStatus,
     /// The failure, for a failed run.

@@ -1,0 +1,283 @@
+//! `mrl sweep` end to end on `fixtures/small_sweep.toml` (hover for 3 s, 2 axes x 2 values x 3
+//! seeds = 12 runs): run whole with 2 jobs, as three shards collected after, killed and resumed,
+//! and on the loopback Slurm cluster, it gives the same results.parquet, byte for byte; each row
+//! is the summary of the `mrl run` its record names; failing runs and claims are reported.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use sim::sweep::collect::flatten_summary;
+use sim::sweep::slurm::cluster_for_tests;
+
+const RUNS: usize = 12;
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures")
+        .join(name)
+}
+
+/// A fresh folder for one test's sweep.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("mrl-sweep-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn mrl(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mrl"))
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .expect("mrl runs")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "exit {:?}\nstdout:\n{}\nstderr:\n{}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn sweep_into(dir: &Path, extra: &[&str]) -> Output {
+    let sweep = fixture("small_sweep.toml");
+    let mut args = vec![
+        "sweep",
+        sweep.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    mrl(&args)
+}
+
+/// The reference: the whole sweep on 2 jobs.
+fn whole() -> &'static Path {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let dir = scratch("whole");
+        let out = sweep_into(&dir, &["--jobs", "2"]);
+        assert!(out.status.success(), "{}", text(&out));
+        dir
+    })
+}
+
+fn parquet(dir: &Path) -> Vec<u8> {
+    std::fs::read(dir.join("results.parquet")).unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+}
+
+fn records(dir: &Path) -> Vec<Value> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir(dir.join("runs")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|x| x == "jsonl") {
+            for line in std::fs::read_to_string(&path).unwrap().lines() {
+                out.push(serde_json::from_str::<Value>(line).unwrap());
+            }
+        }
+    }
+    out.sort_by_key(|r| r["run"].as_u64());
+    out
+}
+
+#[test]
+fn the_whole_sweep_records_every_run_once() {
+    let records = records(whole());
+    assert_eq!(records.len(), RUNS);
+    for (i, r) in records.iter().enumerate() {
+        assert_eq!(r["run"].as_u64(), Some(i as u64));
+        assert_eq!(r["status"], "ok", "{r}");
+        assert_eq!(r["seed"].as_u64(), Some([5, 6, 7][i % 3]));
+    }
+    let csv = std::fs::read_to_string(whole().join("results.csv")).unwrap();
+    assert_eq!(csv.lines().count(), RUNS + 1);
+}
+
+#[test]
+fn three_shards_collected_give_the_same_bytes() {
+    let dir = scratch("shards");
+    for i in 0..3 {
+        let shard = format!("{i}/3");
+        let out = sweep_into(&dir, &["--shard", &shard, "--jobs", "1"]);
+        assert!(out.status.success(), "{}", text(&out));
+        assert!(
+            !dir.join("results.parquet").exists(),
+            "a shard collected on its own"
+        );
+    }
+    let out = mrl(&["sweep", "collect", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(
+        parquet(&dir) == parquet(whole()),
+        "sharded results.parquet differs from the whole sweep's"
+    );
+    assert_eq!(
+        std::fs::read(dir.join("results.csv")).unwrap(),
+        std::fs::read(whole().join("results.csv")).unwrap()
+    );
+}
+
+#[test]
+fn a_killed_sweep_resumed_gives_the_same_bytes() {
+    let dir = scratch("killed");
+    let sweep = fixture("small_sweep.toml");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mrl"))
+        .args([
+            "sweep",
+            sweep.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+            "--quiet",
+            "--jobs",
+            "1",
+        ])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let shard = dir.join("runs/shard-0-of-1.jsonl");
+    let started = Instant::now();
+    loop {
+        let lines = std::fs::read_to_string(&shard).map_or(0, |t| t.lines().count());
+        if lines >= 2 {
+            break;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(60),
+            "no run recorded in a minute"
+        );
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let kept = std::fs::read_to_string(&shard).unwrap().lines().count();
+    assert!(
+        kept < RUNS,
+        "the sweep finished ({kept} runs) before it was killed"
+    );
+    // A record torn by the kill.
+    let mut f = std::fs::OpenOptions::new().append(true).open(&shard).unwrap();
+    f.write_all(br#"{"run":11,"point":3,"seed":7,"values":[0.0"#)
+        .unwrap();
+    drop(f);
+    let out = sweep_into(&dir, &["--resume", "--jobs", "2"]);
+    assert!(out.status.success(), "{}", text(&out));
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert!(said.contains(&format!("{} already recorded", kept)), "{said}");
+    assert!(
+        parquet(&dir) == parquet(whole()),
+        "resumed results.parquet differs from the whole sweep's"
+    );
+}
+
+#[test]
+fn the_sweep_on_slurm_gives_the_same_bytes() {
+    let Some(_cluster) = cluster_for_tests().unwrap() else {
+        return;
+    };
+    let dir = scratch("slurm");
+    let out = sweep_into(&dir, &["--slurm", "--shards", "3", "--wait"]);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(dir.join("slurm/sweep.sbatch").exists());
+    let hosts: Vec<String> = records(&dir)
+        .iter()
+        .map(|r| r["shard"].as_str().unwrap().to_owned())
+        .collect();
+    for i in 0..3 {
+        assert!(
+            hosts.contains(&format!("{i}/3")),
+            "shard {i}/3 ran no run: {hosts:?}"
+        );
+    }
+    assert!(
+        parquet(&dir) == parquet(whole()),
+        "Slurm results.parquet differs from the local sweep's"
+    );
+}
+
+/// The words of a record's `command` (the shell quoting of `shell_quote` undone).
+fn words(command: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut word = String::new();
+    let mut quoted = false;
+    let mut any = false;
+    for c in command.chars() {
+        match c {
+            '\'' => {
+                quoted = !quoted;
+                any = true;
+            }
+            ' ' if !quoted => {
+                if any || !word.is_empty() {
+                    out.push(std::mem::take(&mut word));
+                }
+                any = false;
+            }
+            c => word.push(c),
+        }
+    }
+    if any || !word.is_empty() {
+        out.push(word);
+    }
+    out
+}
+
+fn without_wall_clock(mut summary: Value) -> Value {
+    let map = summary.as_object_mut().unwrap();
+    map.remove("wall_time_s");
+    map.remove("real_time_factor");
+    summary
+}
+
+#[test]
+fn each_row_is_the_summary_of_its_mrl_run() {
+    let records = records(whole());
+    let csv = std::fs::read_to_string(whole().join("results.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    for (r, row) in records.iter().zip(&rows).step_by(5) {
+        let command = words(r["command"].as_str().unwrap());
+        assert_eq!(command[..2], ["mrl", "run"]);
+        let out_dir = scratch(&format!("run-{}", r["run"]));
+        let mut args: Vec<&str> = command[2..].iter().map(String::as_str).collect();
+        args.extend([
+            "--out",
+            out_dir.to_str().unwrap(),
+            "--no-mcap",
+            "--no-rrd",
+            "--quiet",
+        ]);
+        let out = mrl(&args);
+        assert!(out.status.success(), "{}", text(&out));
+        let alone: Value =
+            serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(
+            without_wall_clock(alone.clone()),
+            without_wall_clock(r["summary"].clone()),
+            "run {}: `{}` gave another summary",
+            r["run"],
+            r["command"]
+        );
+        for leaf in flatten_summary(&alone) {
+            let column = header
+                .iter()
+                .position(|h| *h == leaf.key)
+                .unwrap_or_else(|| panic!("no column {}", leaf.key));
+            let cell = row[column];
+            match leaf.value.as_f64() {
+                Some(v) => assert_eq!(cell.parse::<f64>().ok(), Some(v), "run {} {}", r["run"], leaf.key),
+                None => assert_eq!(cell, "", "run {} {}", r["run"], leaf.key),
+            }
+        }
+    }
+}

@@ -249,7 +249,7 @@ fn each_row_is_the_summary_of_its_mrl_run() {
         let command = words(r["command"].as_str().unwrap());
         assert_eq!(command[..2], ["mrl", "run"]);
         let out_dir = scratch(&format!("run-{}", r["run"]));
-        let mut args: Vec<&str> = command[2..].iter().map(String::as_str).collect();
+        let mut args: Vec<&str> = command[1..].iter().map(String::as_str).collect();
         args.extend([
             "--out",
             out_dir.to_str().unwrap(),

@@ -281,3 +281,105 @@ fn each_row_is_the_summary_of_its_mrl_run() {
         }
     }
 }
+
+#[test]
+fn failing_runs_and_claims_are_recorded_reported_and_fail_the_sweep() {
+    let dir = scratch("failing");
+    let sweep = fixture("failing_sweep.toml");
+    let out = mrl(&[
+        "sweep",
+        sweep.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+        "--quiet",
+        "--jobs",
+        "2",
+    ]);
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("6 runs failed, 2 claims failed"), "{stderr}");
+    let records = records(&dir);
+    assert_eq!(records.len(), 8);
+    let status: Vec<&str> = records.iter().map(|r| r["status"].as_str().unwrap()).collect();
+    assert_eq!(
+        status,
+        [
+            "ok", "ok", "failed", "failed", "failed", "failed", "failed", "failed"
+        ]
+    );
+    let refused = records[2]["error"].as_str().unwrap();
+    assert!(
+        refused.contains("sensors.camera.range_sigma_m: must be zero or positive, got -1"),
+        "{refused}"
+    );
+    let at_run_time = records[4]["error"].as_str().unwrap();
+    assert!(at_run_time.contains("must be finite"), "{at_run_time}");
+
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    for needle in [
+        "### steps: holds",
+        "### never: FAILS",
+        "### a quarter: FAILS",
+        "| 2/2 | 1.000 | 0.25 | pass |",
+        "| 0/2 | 0.000 | 0.25 | FAIL |",
+    ] {
+        assert!(report.contains(needle), "report.md lacks {needle:?}:\n{report}");
+    }
+    for r in &records[2..] {
+        let command = r["command"].as_str().unwrap();
+        assert!(report.contains(command), "report.md lacks {command}");
+    }
+    // The printed command reproduces the failure alone.
+    let command = words(records[4]["command"].as_str().unwrap());
+    let alone = mrl(&command[1..]
+        .iter()
+        .map(String::as_str)
+        .chain([
+            "--no-mcap",
+            "--no-rrd",
+            "--quiet",
+            "--out",
+            scratch("failing-alone").to_str().unwrap(),
+        ])
+        .collect::<Vec<_>>());
+    assert_eq!(alone.status.code(), Some(1), "{}", text(&alone));
+    assert!(
+        String::from_utf8_lossy(&alone.stderr).contains("must be finite"),
+        "{}",
+        text(&alone)
+    );
+}
+
+#[test]
+fn a_bad_sweep_file_is_refused_before_any_run() {
+    let dir = scratch("refused");
+    let bad = dir.with_extension("toml");
+    let text_of = std::fs::read_to_string(fixture("small_sweep.toml"))
+        .unwrap()
+        .replace(
+            "world = \"../../../worlds/hover.toml\"",
+            &format!(
+                "world = {:?}",
+                fixture("../../../worlds/hover.toml").display().to_string()
+            ),
+        )
+        .replace("values = [200, 400]", "values = [200, \"many\"]");
+    std::fs::write(&bad, text_of).unwrap();
+    let out = mrl(&[
+        "sweep",
+        bad.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains(&format!(
+            "{}:14:16 (axis[2].values[2]): localization.particles: ",
+            bad.display()
+        )),
+        "{stderr}"
+    );
+    assert!(!dir.exists(), "a refused sweep wrote {}", dir.display());
+}

@@ -1,5 +1,6 @@
 //! `--set KEY=VALUE` overrides: an overridden world equals the world file with the value written
 //! in it, and an override the format refuses is refused with the override named.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use worlds::{Override, World, shipped_world_path};
 

@@ -1,5 +1,6 @@
 //! Sweep files: the shipped ones load, and a bad one is refused with FILE:LINE:COLUMN and the
 //! field before any run starts.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::Path;
 

@@ -269,8 +269,11 @@ fn anyhow_of(e: crate::cli::CliError) -> anyhow::Error {
 /// Replaces the panic hook while the workers run, so that a panicking run is reported once, in
 /// its record, not also as a backtrace on stderr.
 struct QuietPanics {
-    previous: Option<Box<dyn Fn(&std::panic::PanicHookInfo<'_>) + Sync + Send + 'static>>,
+    previous: Option<PanicHook>,
 }
+
+/// What `std::panic::take_hook` returns.
+type PanicHook = Box<dyn Fn(&std::panic::PanicHookInfo<'_>) + Sync + Send + 'static>;
 
 impl QuietPanics {
     fn install() -> Self {

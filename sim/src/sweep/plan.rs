@@ -121,7 +121,7 @@ pub fn load_sweep(path: &Path) -> anyhow::Result<Sweep> {
                 sweep.world.display()
             );
         };
-        if !names.iter().any(|n| *n == claim.metric) {
+        if !names.contains(&claim.metric) {
             let near: Vec<&str> = names
                 .iter()
                 .filter(|n| {

@@ -50,13 +50,18 @@ pub struct LocalOutcome {
     pub interrupted: bool,
 }
 
-/// The default number of workers: `SLURM_CPUS_PER_TASK` inside a Slurm job, else the cores
-/// this process may use.
+/// The default number of workers: inside a Slurm job the CPUs it was given
+/// (`SLURM_CPUS_PER_TASK`, else the first count of `SLURM_JOB_CPUS_PER_NODE`, e.g. `2(x3)`:
+/// without cgroups a task sees every core of its node), else the cores this process may use.
 pub fn default_jobs() -> usize {
-    std::env::var("SLURM_CPUS_PER_TASK")
-        .ok()
-        .and_then(|v| v.trim().parse::<usize>().ok())
-        .filter(|&n| n > 0)
+    let from_env = |name: &str| {
+        std::env::var(name).ok().and_then(|v| {
+            let digits: String = v.trim().chars().take_while(char::is_ascii_digit).collect();
+            digits.parse::<usize>().ok().filter(|&n| n > 0)
+        })
+    };
+    from_env("SLURM_CPUS_PER_TASK")
+        .or_else(|| from_env("SLURM_JOB_CPUS_PER_NODE"))
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from))
 }
 

@@ -134,6 +134,15 @@ fn main() {
     }
     let d2 = out("rt2");
     let (two, _) = timed(&["sweep", rt, "--out", &d2, "--jobs", "2", "--quiet"]);
+    // This VM's speed drifts by 20-30 % within minutes: the throughput ratio also from
+    // interleaved pairs (--jobs 1 then --jobs 2, three times), with the median.
+    let mut ratios = Vec::new();
+    for _ in 0..3 {
+        let a = timed(&["sweep", rt, "--out", &out("rt1"), "--jobs", "1", "--quiet"]).0;
+        let b = timed(&["sweep", rt, "--out", &out("rt2"), "--jobs", "2", "--quiet"]).0;
+        ratios.push(a.as_secs_f64() / b.as_secs_f64());
+    }
+    ratios.sort_by(f64::total_cmp);
     println!(
         "rt_circle x {seeds} seeds, --jobs 1: {:.2} s (peak RSS {} MB); its runs' own times sum to {sum:.2} s: overhead {:+.1} %; \
          {seeds} separate `mrl run` processes: {:.2} s ({:+.1} %)",
@@ -144,9 +153,11 @@ fn main() {
         100.0 * (one.as_secs_f64() / separate.as_secs_f64() - 1.0),
     );
     println!(
-        "rt_circle x {seeds} seeds, --jobs 2: {:.2} s: {:.2}x the throughput of --jobs 1",
+        "rt_circle x {seeds} seeds, --jobs 2: {:.2} s: {:.2}x the throughput of --jobs 1; interleaved pairs {:.2?}, median {:.2}x",
         two.as_secs_f64(),
-        one.as_secs_f64() / two.as_secs_f64()
+        one.as_secs_f64() / two.as_secs_f64(),
+        ratios,
+        ratios[1]
     );
 
     let set = "set = { \"world.duration_s\" = 5.0 }";

@@ -46,17 +46,23 @@ fn text(o: &Output) -> String {
     )
 }
 
+/// `mrl sweep fixtures/SWEEP --out DIR --quiet EXTRA...` as a command.
+fn sweep_command(sweep: &str, dir: &Path, extra: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_mrl"));
+    c.arg("sweep")
+        .arg(fixture(sweep))
+        .arg("--out")
+        .arg(dir)
+        .arg("--quiet")
+        .args(extra)
+        .stdin(Stdio::null());
+    c
+}
+
 fn sweep_into(dir: &Path, extra: &[&str]) -> Output {
-    let sweep = fixture("small_sweep.toml");
-    let mut args = vec![
-        "sweep",
-        sweep.to_str().unwrap(),
-        "--out",
-        dir.to_str().unwrap(),
-        "--quiet",
-    ];
-    args.extend_from_slice(extra);
-    mrl(&args)
+    sweep_command("small_sweep.toml", dir, extra)
+        .output()
+        .expect("mrl runs")
 }
 
 /// The reference: the whole sweep on 2 jobs.
@@ -128,18 +134,7 @@ fn three_shards_collected_give_the_same_bytes() {
 #[test]
 fn a_killed_sweep_resumed_gives_the_same_bytes() {
     let dir = scratch("killed");
-    let sweep = fixture("small_sweep.toml");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_mrl"))
-        .args([
-            "sweep",
-            sweep.to_str().unwrap(),
-            "--out",
-            dir.to_str().unwrap(),
-            "--quiet",
-            "--jobs",
-            "1",
-        ])
-        .stdin(Stdio::null())
+    let mut child = sweep_command("small_sweep.toml", &dir, &["--jobs", "1"])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
@@ -285,16 +280,9 @@ fn each_row_is_the_summary_of_its_mrl_run() {
 #[test]
 fn failing_runs_and_claims_are_recorded_reported_and_fail_the_sweep() {
     let dir = scratch("failing");
-    let sweep = fixture("failing_sweep.toml");
-    let out = mrl(&[
-        "sweep",
-        sweep.to_str().unwrap(),
-        "--out",
-        dir.to_str().unwrap(),
-        "--quiet",
-        "--jobs",
-        "2",
-    ]);
+    let out = sweep_command("failing_sweep.toml", &dir, &["--jobs", "2"])
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(1), "{}", text(&out));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("6 runs failed, 2 claims failed"), "{stderr}");

@@ -310,16 +310,7 @@ fn draw_against_axis(
     let (plot_area, legend_area) = root.split_horizontally(SIZE_PX.0);
     let key = &plan.axes[axis].key;
     let caption = format!("{}: {metric} against {key}", plan.name);
-    let mut chart = chart_on(&plot_area, &caption, (x0, x1), (y0, y1))?;
-    chart
-        .configure_mesh()
-        .x_desc(key.as_str())
-        .y_desc(metric)
-        .x_label_formatter(&tick_label)
-        .y_label_formatter(&tick_label)
-        .label_style(("sans-serif", 13))
-        .draw()
-        .map_err(text)?;
+    let mut chart = chart_on(&plot_area, &caption, (x0, x1), (y0, y1), (key.as_str(), metric))?;
     let seeds = plan.seeds.len();
     for (i, s) in series.iter().enumerate() {
         let color = Palette99::pick(i).to_rgba();
@@ -411,16 +402,7 @@ fn draw_per_seed(path: &Path, plan: &SweepPlan, metric: &str, points: &[PointDat
     let root = BitMapBackend::new(path, SIZE_PX).into_drawing_area();
     root.fill(&WHITE).map_err(text)?;
     let caption = format!("{}: {metric} per seed", plan.name);
-    let mut chart = chart_on(&root, &caption, (x0, x1), (y0, y1))?;
-    chart
-        .configure_mesh()
-        .x_desc("seed")
-        .y_desc(metric)
-        .x_label_formatter(&tick_label)
-        .y_label_formatter(&tick_label)
-        .label_style(("sans-serif", 13))
-        .draw()
-        .map_err(text)?;
+    let mut chart = chart_on(&root, &caption, (x0, x1), (y0, y1), ("seed", metric))?;
     let color = Palette99::pick(0).to_rgba();
     chart
         .draw_series(
@@ -460,15 +442,26 @@ fn chart_on<'a, 'b>(
     caption: &str,
     (x0, x1): (f64, f64),
     (y0, y1): (f64, f64),
+    (x_desc, y_desc): (&str, &str),
 ) -> Drawn<Chart<'a, 'b>> {
-    ChartBuilder::on(root)
+    let mut chart = ChartBuilder::on(root)
         .caption(caption, ("sans-serif", 18))
         .margin(14)
         .margin_bottom(28)
         .x_label_area_size(44)
         .y_label_area_size(70)
         .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(text)
+        .map_err(text)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .x_label_formatter(&tick_label)
+        .y_label_formatter(&tick_label)
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(text)?;
+    Ok(chart)
 }
 
 /// Vertical bars from each point's interval low to high, with caps.

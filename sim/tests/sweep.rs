@@ -371,3 +371,37 @@ fn a_bad_sweep_file_is_refused_before_any_run() {
     );
     assert!(!dir.exists(), "a refused sweep wrote {}", dir.display());
 }
+
+#[test]
+fn record_writes_each_runs_recordings_under_its_folder() {
+    let dir = scratch("record");
+    let out = sweep_into(&dir, &["--shard", "0/6", "--record", "--jobs", "2"]);
+    assert!(out.status.success(), "{}", text(&out));
+    let records = records(&dir);
+    assert_eq!(
+        records
+            .iter()
+            .map(|r| r["run"].as_u64().unwrap())
+            .collect::<Vec<_>>(),
+        [0, 6]
+    );
+    for r in &records {
+        let run_dir = dir.join("runs").join(r["run"].to_string());
+        assert!(run_dir.join("run.rrd").metadata().unwrap().len() > 0);
+        let json = run_dir.join("report.json");
+        let mcap = run_dir.join("run.mcap");
+        let report = mrl(&["report", mcap.to_str().unwrap(), "--json", json.to_str().unwrap()]);
+        assert!(report.status.success(), "{}", text(&report));
+        let from_mcap: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        assert_eq!(
+            from_mcap["estimators"], r["summary"]["estimators"],
+            "run {}",
+            r["run"]
+        );
+        assert_eq!(
+            from_mcap["overrides"], r["summary"]["overrides"],
+            "run {}",
+            r["run"]
+        );
+    }
+}

@@ -316,17 +316,48 @@ impl ErrorStats {
 /// quadrotors follow their commands more closely, so the estimators can beat it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PositionCrlb {
-    process: VelocityModel,
+    process: ProcessNoise,
     info: Option<Matrix3<f64>>,
     sum_diag: Vector3<f64>,
     recorded: u64,
-    /// Scratch of [`Self::advance`]: each fresh range's time into the step and its index.
-    order: Vec<(f64, usize)>,
+    /// Scratch of [`Self::advance`]: each fresh range's information, by its time in the step.
+    order: Vec<RangeInfo>,
+}
+
+/// The process noise a [`PositionCrlb`] assumes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum ProcessNoise {
+    /// The estimators' model: the position block of `R_t` (Eq. 10.7).
+    Model(VelocityModel),
+    /// A white position noise of this variance per second and axis, m²/s.
+    Rate(Vector3<f64>),
+}
+
+/// What one range adds to a [`PositionCrlb`]: its time into the step, the unit line of sight
+/// from the station to the receiver and the range's variance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RangeInfo {
+    /// Time into the step, s.
+    pub at_s: f64,
+    /// Unit line of sight.
+    pub line_of_sight: Vector3<f64>,
+    /// `σ_l² + u^T Σ_p u`, m².
+    pub variance_m2: f64,
 }
 
 impl PositionCrlb {
     /// Not yet started.
     pub fn new(process: VelocityModel) -> Self {
+        Self::with_noise(ProcessNoise::Model(process))
+    }
+
+    /// Not yet started, for a target whose position is a white random walk of
+    /// `variance_per_s` (m²/s per axis) about its commanded motion.
+    pub fn with_noise_rate(variance_per_s: Vector3<f64>) -> Self {
+        Self::with_noise(ProcessNoise::Rate(variance_per_s))
+    }
+
+    fn with_noise(process: ProcessNoise) -> Self {
         Self {
             process,
             info: None,
@@ -354,7 +385,10 @@ impl PositionCrlb {
         if dt_s <= 0.0 {
             return;
         }
-        let q = self.process.r_position(dt_s);
+        let q = match &self.process {
+            ProcessNoise::Model(model) => model.r_position(dt_s),
+            ProcessNoise::Rate(rate) => Matrix3::from_diagonal(&(rate * dt_s)),
+        };
         self.info = self
             .info
             .and_then(|j| j.try_inverse())
@@ -371,17 +405,71 @@ impl PositionCrlb {
         station_cov: &Matrix3<f64>,
         sigma_m: f64,
     ) {
-        let Some(j) = self.info.as_mut() else { return };
+        if let Some((u, var)) = Self::range_information(truth, station, station_cov, sigma_m) {
+            self.add_information(&u, var);
+        }
+    }
+
+    /// The unit line of sight and the variance of a range from `station` to `truth`; `None`
+    /// when the receiver sits on the station or the variance is not positive.
+    pub fn range_information(
+        truth: &Vector3<f64>,
+        station: &Vector3<f64>,
+        station_cov: &Matrix3<f64>,
+        sigma_m: f64,
+    ) -> Option<(Vector3<f64>, f64)> {
         let d = truth - station;
         let l = d.norm();
         if l.is_nan() || l <= 0.0 {
-            return;
+            return None;
         }
         let u = d / l;
         let var = sigma_m * sigma_m + u.dot(&(station_cov * u));
-        if var > 0.0 && var.is_finite() {
+        (var > 0.0 && var.is_finite()).then_some((u, var))
+    }
+
+    fn add_information(&mut self, u: &Vector3<f64>, var: f64) {
+        if let Some(j) = self.info.as_mut() {
             *j += u * u.transpose() / var;
         }
+    }
+
+    /// The information of the step's `fresh` ranges measured at `truth`, in the order
+    /// [`Self::advance`] adds it (by time into the step, then as given), into `out`.
+    pub fn step_information(dt_s: f64, truth: &Vector3<f64>, fresh: &[RangeUsed], out: &mut Vec<RangeInfo>) {
+        out.clear();
+        let mut order: Vec<(f64, usize)> = fresh
+            .iter()
+            .enumerate()
+            .map(|(i, r)| ((dt_s - r.age_s).clamp(0.0, dt_s.max(0.0)), i))
+            .collect();
+        order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        for (at_s, i) in order {
+            let r = &fresh[i];
+            let (line_of_sight, variance_m2) =
+                Self::range_information(truth, &r.station, &r.station_cov, r.sigma_m)
+                    .unwrap_or((Vector3::zeros(), 0.0));
+            out.push(RangeInfo {
+                at_s,
+                line_of_sight,
+                variance_m2,
+            });
+        }
+    }
+
+    /// One step of `dt_s` with ranges' information in time order ([`Self::step_information`]):
+    /// the process steps to each range's time, the range is added, and the process steps on
+    /// to the step's end.
+    pub fn advance_with(&mut self, dt_s: f64, ranges: &[RangeInfo]) {
+        let mut elapsed = 0.0;
+        for r in ranges {
+            self.predict(r.at_s - elapsed);
+            elapsed = r.at_s;
+            if r.variance_m2 > 0.0 {
+                self.add_information(&r.line_of_sight, r.variance_m2);
+            }
+        }
+        self.predict(dt_s - elapsed);
     }
 
     /// One MRL step of `dt_s` with the `fresh` ranges measured inside it: the process steps
@@ -389,23 +477,10 @@ impl PositionCrlb {
     /// step's start), the range is added, and the process steps on to the step's end. Q is
     /// linear in the time step, so without ranges this is one [`Self::predict`] of `dt_s`.
     pub fn advance(&mut self, dt_s: f64, truth: &Vector3<f64>, fresh: &[RangeUsed]) {
-        self.order.clear();
-        self.order.extend(
-            fresh
-                .iter()
-                .enumerate()
-                .map(|(i, r)| ((dt_s - r.age_s).clamp(0.0, dt_s.max(0.0)), i)),
-        );
-        self.order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        let mut elapsed = 0.0;
-        for k in 0..self.order.len() {
-            let (at, i) = self.order[k];
-            self.predict(at - elapsed);
-            elapsed = at;
-            let r = &fresh[i];
-            self.add_range(truth, &r.station, &r.station_cov, r.sigma_m);
-        }
-        self.predict(dt_s - elapsed);
+        let mut order = std::mem::take(&mut self.order);
+        Self::step_information(dt_s, truth, fresh, &mut order);
+        self.advance_with(dt_s, &order);
+        self.order = order;
     }
 
     /// The current bound `J^{-1}` on the position covariance.
@@ -426,6 +501,121 @@ impl PositionCrlb {
     /// standard deviations, comparable with [`ErrorStats::rmse`].
     pub fn rms(&self) -> Axes {
         Axes::rms(&self.sum_diag, self.recorded)
+    }
+}
+
+/// The position bound of [`PositionCrlb`] for the process noise that the run's own truth shows,
+/// rather than the estimators' `sigma_R`: a bound that an estimator tuned to the real motion
+/// should sit just above.
+///
+/// The noise is fitted as a white random walk about the commanded motion: per axis,
+/// `q = Σ e_k² / Σ dt_k` over the MRL steps after initialisation, `e_k` the truth's motion over
+/// the step less `u_t dt_k` (the process model's prediction, Eq. 5.1-5.4). This is the
+/// `examples/process_noise_fit.rs` measurement at the one-step horizon. The bound's steps are
+/// kept (each step's time and ranges' information, in [`PositionCrlb::advance`]'s order) and
+/// evaluated again with `Q = diag(q) dt` at the end, since `q` is known only then.
+///
+/// The quadrotor's motion about its command is not white: it lags the command smoothly, so the
+/// one-step residuals understate the drift over longer horizons, and with it the bound (see the
+/// README's note on the matched bound).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct MatchedBound {
+    events: Vec<BoundEvent>,
+    ranges: Vec<RangeInfo>,
+    scratch: Vec<RangeInfo>,
+    previous_truth: Option<Vector3<f64>>,
+    sum_e2: Vector3<f64>,
+    sum_dt_s: f64,
+}
+
+/// One step of a [`MatchedBound`]'s log.
+#[derive(Debug, Clone, PartialEq)]
+enum BoundEvent {
+    /// (Re)start at this prior covariance.
+    Start(Matrix3<f64>),
+    /// A step of `dt_s` with `ranges` (indices into the log's ranges).
+    Step {
+        dt_s: f64,
+        ranges: std::ops::Range<usize>,
+    },
+    /// The bound is recorded here.
+    Record,
+}
+
+impl MatchedBound {
+    /// (Re)starts the bound at `prior_cov`.
+    pub fn start(&mut self, prior_cov: &Matrix3<f64>) {
+        self.events.push(BoundEvent::Start(*prior_cov));
+    }
+
+    /// One step of the bound, as [`PositionCrlb::advance`] takes it.
+    pub fn step(&mut self, dt_s: f64, truth: &Vector3<f64>, fresh: &[RangeUsed]) {
+        PositionCrlb::step_information(dt_s, truth, fresh, &mut self.scratch);
+        let first = self.ranges.len();
+        self.ranges.extend_from_slice(&self.scratch);
+        self.events.push(BoundEvent::Step {
+            dt_s,
+            ranges: first..self.ranges.len(),
+        });
+    }
+
+    /// The bound is recorded at this step.
+    pub fn record(&mut self) {
+        self.events.push(BoundEvent::Record);
+    }
+
+    /// Adds a step's motion residual, the truth's motion since the last step against the
+    /// commanded `u_t dt_s`, once the node is `initialised`.
+    pub fn observe_motion(&mut self, initialised: bool, dt_s: f64, u_t: &Vector3<f64>, truth: &Vector3<f64>) {
+        if let Some(previous) = self.previous_truth
+            && initialised
+            && dt_s > 0.0
+            && u_t.iter().all(|v| v.is_finite())
+        {
+            let e = truth - previous - u_t * dt_s;
+            self.sum_e2 += e.component_mul(&e);
+            self.sum_dt_s += dt_s;
+        }
+        self.previous_truth = Some(*truth);
+    }
+
+    /// The fitted variance per second and axis (NaN without steps).
+    fn variance_per_s(&self) -> Vector3<f64> {
+        if self.sum_dt_s > 0.0 {
+            self.sum_e2 / self.sum_dt_s
+        } else {
+            Vector3::repeat(f64::NAN)
+        }
+    }
+
+    /// The fitted noise, m/√s.
+    pub fn fitted_noise(&self) -> Axes {
+        let q = self.variance_per_s();
+        Axes {
+            x: q.x.sqrt(),
+            y: q.y.sqrt(),
+            z: q.z.sqrt(),
+            xyz: q.sum().sqrt(),
+        }
+    }
+
+    /// The bound's RMS with the fitted noise (NaN without steps). A zero fit (a target that
+    /// moves exactly as commanded, such as a hover held perfectly) gives the static bound,
+    /// which falls as the ranges add up.
+    pub fn rms(&self) -> Axes {
+        let q = self.variance_per_s();
+        if !(q.iter().all(|v| v.is_finite() && *v >= 0.0)) {
+            return Axes::rms(&Vector3::zeros(), 0);
+        }
+        let mut crlb = PositionCrlb::with_noise_rate(q);
+        for event in &self.events {
+            match event {
+                BoundEvent::Start(prior) => crlb.start(prior),
+                BoundEvent::Step { dt_s, ranges } => crlb.advance_with(*dt_s, &self.ranges[ranges.clone()]),
+                BoundEvent::Record => crlb.record(),
+            }
+        }
+        crlb.rms()
     }
 }
 
@@ -472,6 +662,8 @@ pub struct RunMetrics {
     config: MetricsConfig,
     estimators: BTreeMap<EstimatorKind, (ErrorStats, UpdateCounts)>,
     crlb: PositionCrlb,
+    /// The bound's steps, to evaluate it again with the process noise fitted to the run.
+    matched: MatchedBound,
     /// Scratch: the step's fresh ranges for the CRLB.
     fresh: Vec<RangeUsed>,
     steps: u64,
@@ -488,6 +680,7 @@ impl RunMetrics {
     pub fn new(config: MetricsConfig) -> Self {
         Self {
             crlb: PositionCrlb::new(config.process),
+            matched: MatchedBound::default(),
             fresh: Vec::with_capacity(8),
             config,
             estimators: BTreeMap::new(),
@@ -559,14 +752,19 @@ impl RunMetrics {
         if let Some(initial) = &out.initial {
             // The initial state carries this step's ranges (none is fresh).
             self.crlb.start(&initial.position_cov);
+            self.matched.start(&initial.position_cov);
         } else if out.initialised && self.crlb.is_started() {
             self.fresh.clear();
             self.fresh.extend(out.ranges.iter().filter(|r| r.fresh).copied());
             self.crlb.advance(out.dt_s, truth, &self.fresh);
+            self.matched.step(out.dt_s, truth, &self.fresh);
         }
         if out.initialised && self.crlb.is_started() {
             self.crlb.record();
+            self.matched.record();
         }
+        self.matched
+            .observe_motion(out.initialised, out.dt_s, &out.u_t, truth);
 
         let mut check = None;
         if let Some(triad) = &out.triad {
@@ -646,6 +844,7 @@ impl RunMetrics {
 
     /// The run summary.
     pub fn summary(&self, run: &RunInfo) -> Summary {
+        let matched_rms = self.matched.rms();
         let estimators = self
             .estimators
             .iter()
@@ -658,6 +857,7 @@ impl RunMetrics {
                         tracked_fraction: s.tracked_fraction(),
                         lost_at_s: s.lost_at_s(),
                         nees_mean: s.nees_mean(),
+                        rmse_over_matched_crlb: s.rmse().xyz / matched_rms.xyz,
                         fix_updates: c.fix_updates,
                         range_updates: c.range_updates,
                         gated_updates: c.gated,
@@ -674,6 +874,8 @@ impl RunMetrics {
             active_estimator: run.active_estimator.name().to_string(),
             estimators,
             crlb_rms_m: self.crlb.rms(),
+            matched_crlb_rms_m: matched_rms,
+            fitted_process_noise_m_per_sqrt_s: self.matched.fitted_noise(),
             solvable_fraction: self.solvable_fraction(),
             fix_failures: self.fix_failures,
             triads: self.triads.clone(),
@@ -723,6 +925,9 @@ pub struct EstimatorSummary {
     pub lost_at_s: Option<f64>,
     /// Mean NEES (3 when consistent).
     pub nees_mean: Option<f64>,
+    /// `rmse_m.xyz / matched_crlb_rms_m.xyz`: about 1 or a little above for an efficient,
+    /// well-tuned estimator (NaN, so null, without either).
+    pub rmse_over_matched_crlb: f64,
     /// Steps with a fix update.
     pub fix_updates: u64,
     /// Steps with a range update.
@@ -767,6 +972,13 @@ pub struct Summary {
     pub estimators: BTreeMap<String, EstimatorSummary>,
     /// RMS of the position bound ([`PositionCrlb::rms`]), m.
     pub crlb_rms_m: Axes,
+    /// The same bound with the process noise fitted to this run's own truth instead of the
+    /// estimators' `sigma_R` ([`MatchedBound`]), m.
+    pub matched_crlb_rms_m: Axes,
+    /// That fitted noise: the standard deviation per axis of the truth's one-step motion
+    /// about `u_t dt`, scaled to one second (`sqrt(Σ e² / Σ dt)`; `xyz` their root sum of
+    /// squares), m/√s.
+    pub fitted_process_noise_m_per_sqrt_s: Axes,
     /// Share of steps whose triad is solvable (>= 0.97) at the truth.
     pub solvable_fraction: f64,
     /// Failed fixes by kind.
@@ -870,6 +1082,73 @@ mod tests {
             fresh: true,
             in_fix: false,
         }
+    }
+
+    #[test]
+    fn the_matched_bound_fits_the_truths_noise_and_replays_the_bound_with_it() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        let sigma_per_sqrt_s = Vector3::new(0.02, 0.03, 0.01);
+        let stations = [
+            Vector3::new(0.0, 0.0, 0.3),
+            Vector3::new(1.0, 0.0, 0.3),
+            Vector3::new(0.5, 0.9, 0.3),
+        ];
+        let (dt_s, u) = (0.01, Vector3::new(0.1, 0.0, 0.0));
+        let mut truth = Vector3::new(0.2, 0.1, 1.5);
+        let prior = Matrix3::identity() * 0.01;
+        let mut matched = MatchedBound::default();
+        let mut steps = Vec::new();
+        matched.start(&prior);
+        matched.observe_motion(true, dt_s, &u, &truth);
+        for k in 0..20_000 {
+            for c in 0..3 {
+                let n = Normal::new(0.0, sigma_per_sqrt_s[c] * dt_s.sqrt()).unwrap();
+                truth[c] += u[c] * dt_s + n.sample(&mut rng);
+            }
+            let mut r = range_aged(0.004, stations[k % 3]);
+            r.robot = k % 3 + 1;
+            matched.step(dt_s, &truth, &[r]);
+            matched.record();
+            matched.observe_motion(true, dt_s, &u, &truth);
+            steps.push((truth, r));
+        }
+        let fit = matched.fitted_noise();
+        for (c, got) in [fit.x, fit.y, fit.z].into_iter().enumerate() {
+            let want = sigma_per_sqrt_s[c];
+            assert!(
+                (got / want - 1.0).abs() < 0.02,
+                "axis {c}: fitted {got} against {want}"
+            );
+        }
+        let q = Vector3::new(fit.x * fit.x, fit.y * fit.y, fit.z * fit.z);
+        let mut by_hand = PositionCrlb::with_noise_rate(q);
+        by_hand.start(&prior);
+        for (t, r) in &steps {
+            by_hand.advance(dt_s, t, std::slice::from_ref(r));
+            by_hand.record();
+        }
+        assert_eq!(matched.rms(), by_hand.rms());
+        // A target that moves exactly as commanded: a zero fit, the static bound, which falls
+        // as the ranges add up.
+        let hover = Vector3::new(0.2, 0.1, 1.5);
+        let still = |steps: usize| {
+            let mut m = MatchedBound::default();
+            m.start(&prior);
+            for k in 0..steps {
+                m.observe_motion(true, dt_s, &Vector3::zeros(), &hover);
+                m.step(dt_s, &hover, &[range_aged(0.004, stations[k % 3])]);
+                m.record();
+            }
+            (m.fitted_noise().xyz, m.rms().xyz)
+        };
+        let ((fit_30, rms_30), (fit_300, rms_300)) = (still(30), still(300));
+        assert_eq!((fit_30, fit_300), (0.0, 0.0));
+        assert!(
+            rms_300.is_finite() && rms_300 < 0.8 * rms_30,
+            "static bound {rms_300} after 300 steps, {rms_30} after 30"
+        );
     }
 
     #[test]

@@ -90,3 +90,22 @@ fn a_refused_override_is_one_line_naming_it() {
         "mrl: --set sensors.camera.range_sigma_m=-1: sensors.camera.range_sigma_m: must be zero or positive, got -1"
     );
 }
+
+#[test]
+fn a_duration_beyond_the_formats_range_is_refused_before_the_run() {
+    let out = mrl(&[
+        "run",
+        &hover(),
+        "--duration",
+        "1e9",
+        "--quiet",
+        "--no-mcap",
+        "--no-rrd",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("--duration must be in (0, 1000000] s"),
+        "{stderr}"
+    );
+}

@@ -209,6 +209,23 @@ impl World {
         if s.name.trim().is_empty() {
             return Err(check::out_of_range(path.key("name"), "must not be empty"));
         }
+        // The name is a folder under `[recording] output_dir`: it must stay one.
+        if s.name == "." || s.name == ".." || s.name.chars().any(|c| c == '/' || c == '\\' || c.is_control())
+        {
+            return Err(check::out_of_range(
+                path.key("name"),
+                format!(
+                    "{:?}: must be one folder name (no `/`, `\\`, control characters, not `.` or `..`): recordings go to <output_dir>/<name>/",
+                    s.name
+                ),
+            ));
+        }
+        if s.seed > i64::MAX as u64 {
+            return Err(check::out_of_range(
+                path.key("seed"),
+                format!("must be at most 2^63 - 1 = {}, got {}", i64::MAX, s.seed),
+            ));
+        }
         check::in_left_open(&path.key("duration_s"), s.duration_s, 0.0, 1e6)?;
         if !PHYSICS_STEPS_S
             .iter()

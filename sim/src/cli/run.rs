@@ -111,6 +111,9 @@ fn rerun_output(args: &RunArgs, rrd: Option<&Path>) -> Option<RerunOutput> {
     }
 }
 
+/// The longest `--duration`, as `[world] duration_s` allows, s.
+const MAX_DURATION_S: f64 = 1e6;
+
 /// A world file read and validated with its overrides, seed and duration applied.
 #[derive(Debug, Clone)]
 pub struct LoadedWorld {
@@ -141,9 +144,9 @@ impl LoadedWorld {
             world.settings.seed = seed;
         }
         if let Some(duration) = duration_s {
-            if !(duration.is_finite() && duration > 0.0) {
+            if !(duration.is_finite() && duration > 0.0 && duration <= MAX_DURATION_S) {
                 return Err(bad_input(anyhow::anyhow!(
-                    "--duration must be a positive number of seconds, got {duration}"
+                    "--duration must be in (0, {MAX_DURATION_S}] s (the world format's range of duration_s), got {duration}"
                 )));
             }
             world.settings.duration_s = duration;

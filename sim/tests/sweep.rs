@@ -1,7 +1,7 @@
 //! `mrl sweep` end to end on `fixtures/small_sweep.toml` (hover for 3 s, 2 axes x 2 values x 3
 //! seeds = 12 runs): run whole with 2 jobs, as three shards collected after, killed and resumed,
 //! and on the loopback Slurm cluster, it gives the same results.parquet, byte for byte; each row
-//! is the summary of the `mrl run` its record names; failing runs and claims are reported.
+//! is the summary of the `mrl run` its record names; failing runs, claims and comparisons are reported.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::io::Write;
@@ -369,5 +369,139 @@ fn a_bad_sweep_file_is_refused_before_any_run() {
         )),
         "{stderr}"
     );
+    assert!(!dir.exists(), "a refused sweep wrote {}", dir.display());
+}
+
+/// The rows of a CSV without quoted fields, by header name.
+fn csv_rows(path: &Path) -> Vec<std::collections::HashMap<String, String>> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    lines
+        .map(|l| {
+            header
+                .iter()
+                .map(|h| h.to_string())
+                .zip(l.split(',').map(str::to_owned))
+                .collect()
+        })
+        .collect()
+}
+
+#[test]
+fn comparisons_are_tested_reported_and_a_failed_one_fails_the_sweep() {
+    let dir = scratch("compare");
+    let out = sweep_command("compare_sweep.toml", &dir, &["--jobs", "2"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("4 runs planned: 4 ok, 0 failed, 0 missing; claims: 0 of 0 hold; comparisons:"),
+        "{stdout}"
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("comparison"), "{stderr}");
+
+    let rows = csv_rows(&dir.join("comparisons.csv"));
+    let row = |name: &str| {
+        rows.iter()
+            .find(|r| r["comparison"] == name)
+            .unwrap_or_else(|| panic!("no comparisons.csv row {name:?}"))
+    };
+    let r = row("every run lasts 3 s");
+    assert_eq!(
+        (
+            r["n"].as_str(),
+            r["mean"].as_str(),
+            r["sd"].as_str(),
+            r["verdict"].as_str()
+        ),
+        ("4", "0", "0", "shown"),
+        "sim_time_s - 3.0 over the 4 runs"
+    );
+    assert_eq!(row("more steps than fixes")["verdict"], "shown");
+    let fewer = row("fewer steps than fixes");
+    assert_eq!(
+        (fewer["verdict"].as_str(), fewer["leans"].as_str()),
+        ("contradicted", "a > b")
+    );
+
+    // The estimators' comparison against the paired differences recomputed from results.csv.
+    let results = csv_rows(&dir.join("results.csv"));
+    let d: Vec<f64> = results
+        .iter()
+        .map(|r| {
+            r["estimators.ekf.rmse_m.xyz"].parse::<f64>().unwrap()
+                - r["estimators.pf.rmse_m.xyz"].parse::<f64>().unwrap()
+        })
+        .collect();
+    assert_eq!(d.len(), 4);
+    let mean = d.iter().sum::<f64>() / 4.0;
+    let sd = (d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / 3.0).sqrt();
+    let half = 3.182446305284263 * sd / 2.0; // t_{0.975, 3}
+    let r = row("EKF against PF");
+    for (key, expected) in [
+        ("mean", mean),
+        ("sd", sd),
+        ("ci_low", mean - half),
+        ("ci_high", mean + half),
+        (
+            "share_a_less",
+            d.iter().filter(|&&x| x < 0.0).count() as f64 / 4.0,
+        ),
+    ] {
+        let got: f64 = r[key].parse().unwrap();
+        assert!(
+            (got - expected).abs() <= 1e-9 * expected.abs().max(1e-3),
+            "EKF against PF {key}: comparisons.csv {got}, recomputed from results.csv {expected}"
+        );
+    }
+
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    for needle in [
+        "## Comparisons",
+        "### every run lasts 3 s: shown",
+        "### more steps than fixes: shown",
+        "### fewer steps than fixes: NOT SHOWN",
+        "expected `a < b` by the 99 % t interval",
+        "| contradicted (a > b) |",
+    ] {
+        assert!(report.contains(needle), "report.md lacks {needle:?}:\n{report}");
+    }
+}
+
+#[test]
+fn a_comparison_of_a_metric_the_world_does_not_write_is_refused_before_any_run() {
+    let dir = scratch("compare-refused");
+    let bad = dir.with_extension("toml");
+    let text_of = std::fs::read_to_string(fixture("compare_sweep.toml"))
+        .unwrap()
+        .replace(
+            "world = \"../../../worlds/hover.toml\"",
+            &format!(
+                "world = {:?}",
+                fixture("../../../worlds/hover.toml").display().to_string()
+            ),
+        )
+        .replace(
+            "b = \"fixes\"\nexpect = \"a > b\"",
+            "b = \"fixes_done\"\nexpect = \"a > b\"",
+        );
+    std::fs::write(&bad, text_of).unwrap();
+    let out = mrl(&[
+        "sweep",
+        bad.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let expected = format!(
+        "{}:21:5: compare[2].b: summary.json has no numeric field `fixes_done`",
+        bad.display()
+    );
+    assert!(stderr.contains(&expected), "expected {expected:?} in\n{stderr}");
     assert!(!dir.exists(), "a refused sweep wrote {}", dir.display());
 }

@@ -645,3 +645,206 @@ fn a_sweep_with_no_records_reports_every_run_missing() {
     let batches = read_parquet(&d.path().join("results.parquet"));
     assert_eq!(batches.iter().map(|b| b.num_rows()).sum::<usize>(), 0);
 }
+
+/// [`plan`] with four comparisons whose verdicts are known from the records:
+/// 1. EKF against PF 3D RMSE (`d = -xyz(run)`, the PF from run 6 on), `a < b` at 90 %, where
+///    sigma = 0.02 (points 2 and 3): shown at both;
+/// 2. the same `a > b`: contradicted at both;
+/// 3. the EKF's x RMSE (`0.01 run`) equal to 0.07 within 0.03, every point: contradicted at
+///    point 0, not shown at 1 and 3, shown at 2;
+/// 4. the EKF's NEES (null every third run) `a < b` than 3, where particles = 1000 (points 1
+///    and 3): one pair at each, so not shown.
+fn plan_with_comparisons() -> Value {
+    let mut p = plan();
+    p["compares"] = json!([
+        {"name": "EKF better than PF", "a": "estimators.ekf.rmse_m.xyz", "b": "estimators.pf.rmse_m.xyz",
+         "expect": "a < b", "within": null, "confidence": 0.9,
+         "where": [{"key": "sensors.camera.range_sigma_m", "value": 0.02}]},
+        {"name": "PF better than EKF", "a": "estimators.ekf.rmse_m.xyz", "b": "estimators.pf.rmse_m.xyz",
+         "expect": "a > b", "confidence": 0.95,
+         "where": [{"key": "sensors.camera.range_sigma_m", "value": 0.02}]},
+        {"name": "x RMSE about 0.07", "a": "estimators.ekf.rmse_m.x", "b": 0.07,
+         "expect": "equal", "within": 0.03, "confidence": 0.95, "where": []},
+        {"name": "NEES below 3", "a": "estimators.ekf.nees_mean", "b": 3.0,
+         "expect": "a < b", "confidence": 0.95,
+         "where": [{"key": "localization.particles", "value": 1000}]}
+    ]);
+    p
+}
+
+/// The `comparisons.csv` row of `comparison` at `point`, by header name.
+fn comparison_row(dir: &Path, comparison: &str, point: u64) -> std::collections::HashMap<String, String> {
+    let rows = parse_csv(&String::from_utf8(read(dir, "comparisons.csv")).unwrap());
+    let header = &rows[0];
+    let row = rows[1..]
+        .iter()
+        .find(|r| r[0] == comparison && r[1] == point.to_string())
+        .unwrap_or_else(|| panic!("no comparisons.csv row for {comparison:?} at point {point}"));
+    header.iter().cloned().zip(row.iter().cloned()).collect()
+}
+
+fn assert_interval(row: &std::collections::HashMap<String, String>, mean: f64, half: f64, what: &str) {
+    for (key, expected) in [("ci_low", mean - half), ("ci_high", mean + half)] {
+        let got: f64 = row[key]
+            .parse()
+            .unwrap_or_else(|_| panic!("{what} {key}: {:?}", row[key]));
+        assert!(
+            (got - expected).abs() < 1e-9,
+            "{what} {key}: {got} against {expected} (mean {mean} ∓ {half})"
+        );
+    }
+}
+
+#[test]
+fn comparisons_match_hand_computed_paired_statistics_and_verdicts() {
+    let d = TempDir::new("compare");
+    write_plan(d.path(), &plan_with_comparisons());
+    let lines: Vec<String> = recorded_runs().into_iter().map(|r| record(r, "h")).collect();
+    write_file(d.path(), "all.jsonl", &lines, "");
+    let o = collect_ok(d.path());
+    assert_eq!(
+        (o.comparisons_checked, o.comparisons_failed),
+        (4, 3),
+        "comparisons checked and failed"
+    );
+    assert!(!o.all_passed());
+    assert!(
+        o.one_line().ends_with("; comparisons: 1 of 4 shown"),
+        "{}",
+        o.one_line()
+    );
+    assert!(
+        o.problems().contains("3 comparisons not shown"),
+        "{}",
+        o.problems()
+    );
+
+    // 1. Point 2 (runs 6, 7, 8): d = -0.35, -0.40, -0.45, mean -0.4, sd 0.05,
+    //    t_{0.95, 2} = 2.919985580353726. Point 3 (runs 9, 10; 11 missing): d = -0.5, -0.55,
+    //    sd 0.05 / sqrt(2), t_{0.95, 1} = 6.313751514675043.
+    let better = &o.comparisons[0];
+    assert!(better.holds(), "{better:?}");
+    let verdicts: Vec<(u64, u64, &str)> = better
+        .points
+        .iter()
+        .map(|p| (p.point, p.stats.n, p.verdict.as_str()))
+        .collect();
+    assert_eq!(verdicts, [(2, 3, "shown"), (3, 2, "shown")]);
+    let r = comparison_row(d.path(), "EKF better than PF", 2);
+    assert_eq!((r["n"].as_str(), r["planned_runs"].as_str()), ("3", "3"));
+    assert_close(&r["mean"], -0.4, "point 2 mean d");
+    assert_close(&r["sd"], 0.05, "point 2 sd d");
+    assert_interval(&r, -0.4, 2.919985580353726 * 0.05 / 3f64.sqrt(), "point 2");
+    assert_close(&r["share_a_less"], 1.0, "point 2 share a < b");
+    assert_eq!((r["verdict"].as_str(), r["leans"].as_str()), ("shown", "a < b"));
+    assert_eq!(r["b"], "estimators.pf.rmse_m.xyz");
+    assert_eq!(
+        (
+            r["sensors.camera.range_sigma_m"].as_str(),
+            r["localization.particles"].as_str()
+        ),
+        ("0.02", "250")
+    );
+    let r = comparison_row(d.path(), "EKF better than PF", 3);
+    assert_close(&r["mean"], -0.525, "point 3 mean d");
+    assert_interval(&r, -0.525, 6.313751514675043 * 0.025, "point 3");
+
+    // 2. The same differences against `a > b`: contradicted (the interval lies below 0).
+    let worse = &o.comparisons[1];
+    assert!(!worse.holds());
+    assert!(
+        worse.points.iter().all(|p| p.verdict.as_str() == "contradicted"),
+        "{worse:?}"
+    );
+    assert_eq!(worse.verdict_text(&worse.points[0]), "contradicted (a < b)");
+
+    // 3. d = 0.01 run - 0.07, t_{0.975, 2} = 4.302652729749464, t_{0.975, 1} = 12.706204736174707.
+    //    Point 0: -0.07, -0.06, -0.05: interval -0.06 ∓ 0.0248 wholly below -0.03.
+    //    Point 1: runs 3, 5 (4 failed): -0.04, -0.02: -0.03 ∓ 0.127, leans a < b.
+    //    Point 2: -0.01, 0, 0.01: 0 ∓ 0.0248 inside ±0.03; one of three below 0.
+    //    Point 3: 0.02, 0.03: 0.025 ∓ 0.0635, leans a > b.
+    let equal = &o.comparisons[2];
+    let texts: Vec<String> = equal.points.iter().map(|p| equal.verdict_text(p)).collect();
+    assert_eq!(
+        texts,
+        [
+            "contradicted (|a - b| > 0.03)",
+            "not shown (leans a < b)",
+            "shown",
+            "not shown (leans a > b)"
+        ]
+    );
+    let r = comparison_row(d.path(), "x RMSE about 0.07", 0);
+    assert_close(&r["mean"], -0.06, "point 0 mean d");
+    assert_interval(&r, -0.06, 4.302652729749464 * 0.01 / 3f64.sqrt(), "point 0");
+    let r = comparison_row(d.path(), "x RMSE about 0.07", 1);
+    assert_eq!(
+        (r["n"].as_str(), r["planned_runs"].as_str()),
+        ("2", "3"),
+        "the failed run has no pair"
+    );
+    assert_interval(&r, -0.03, 12.706204736174707 * 0.01, "point 1");
+    let r = comparison_row(d.path(), "x RMSE about 0.07", 2);
+    assert_close(
+        &r["share_a_less"],
+        1.0 / 3.0,
+        "point 2 share a < b (a tie is not a < b)",
+    );
+    assert_eq!(
+        (r["b"].as_str(), r["within"].as_str(), r["expect"].as_str()),
+        ("0.07", "0.03", "equal")
+    );
+
+    // 4. NEES 2.5 + 0.1 run, null at runs 0, 3, 6, 9. Point 1 (particles 1000): run 3 null,
+    //    run 4 failed, run 5 only: one pair, no interval. Point 3: run 9 null, run 10 only.
+    let nees = &o.comparisons[3];
+    let texts: Vec<(u64, u64, String)> = nees
+        .points
+        .iter()
+        .map(|p| (p.point, p.stats.n, nees.verdict_text(p)))
+        .collect();
+    assert_eq!(
+        texts,
+        [
+            (1, 1, "not shown (fewer than 2 pairs)".to_owned()),
+            (3, 1, "not shown (fewer than 2 pairs)".to_owned())
+        ]
+    );
+    let r = comparison_row(d.path(), "NEES below 3", 1);
+    assert_close(&r["mean"], 3.0 - 3.0, "point 1 mean d (NEES 3.0 of run 5)");
+    assert_eq!((r["sd"].as_str(), r["ci_low"].as_str()), ("", ""));
+
+    let report = String::from_utf8(read(d.path(), "report.md")).unwrap();
+    for needle in [
+        "## Comparisons",
+        "1 of 4 comparisons shown.",
+        "### EKF better than PF: shown",
+        "expected `a < b` by the 90 % t interval",
+        "| 2 | 0.02 | 250 | 3/3 | -0.4000 | 0.0500 | [-0.4843, -0.3157] | 1.000 | shown |",
+        "### x RMSE about 0.07: NOT SHOWN",
+        "expected `|a - b| <= 0.03`",
+        "| 1 | 0.01 | 1000 | 2/3 | -0.0300 | 0.0141 | [-0.1571, 0.0971] | 1.000 | not shown (leans a < b) |",
+        "| 1 | 0.01 | 1000 | 1/3 | 0.0000 | - | - | 0.000 | not shown (fewer than 2 pairs) |",
+    ] {
+        assert!(report.contains(needle), "report.md lacks {needle:?}:\n{report}");
+    }
+}
+
+#[test]
+fn a_plan_comparison_without_its_margin_is_refused() {
+    let d = TempDir::new("compare-margin");
+    let mut p = plan_with_comparisons();
+    p["compares"][2]["within"] = Value::Null;
+    write_plan(d.path(), &p);
+    match collect(d.path()) {
+        Err(CollectError::CompareMargin { compare, .. }) => assert_eq!(compare, "x RMSE about 0.07"),
+        other => panic!("expected CompareMargin, got {other:?}"),
+    }
+    p["compares"][2]["within"] = json!(0.03);
+    p["compares"][0]["confidence"] = json!(1.0);
+    write_plan(d.path(), &p);
+    assert!(
+        matches!(collect(d.path()), Err(CollectError::CompareConfidence { .. })),
+        "a confidence of 1 must be refused"
+    );
+}

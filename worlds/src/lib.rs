@@ -37,7 +37,9 @@ pub use quadrotor::{Feedback, GRAVITY_M_S2, Pose3, QuadrotorSpec};
 pub use recording::Recording;
 pub use robot::{Chassis, PATH_START_TOLERANCE_M, PathFrame, Pose2, RobotSpec, THESIS_ROBOT_SPEED_MPS};
 pub use sensors::{CameraSensor, EncoderSensor, LrfSensor, MAX_LRF_BEAMS, Sensors};
-pub use sweep::{Axis, Bound, Claim, MAX_SWEEP_RUNS, Sweep, SweepValue};
+pub use sweep::{
+    Axis, Bound, Claim, Compare, DEFAULT_CONFIDENCE, Expectation, MAX_SWEEP_RUNS, Operand, Sweep, SweepValue,
+};
 pub use walls::{
     Corridor, DEFAULT_WALL_HEIGHT_M, DEFAULT_WALL_THICKNESS_M, MAX_CORRIDOR_TURN_DEG, Wall, WallSegment,
 };

@@ -1,6 +1,7 @@
 //! [`Sweep`]: a sweep file, the description of a Monte Carlo study: one world, a grid of key
 //! values (the product of its `[[axis]]` tables), the seeds every grid point runs, and the
-//! `[[claim]]`s checked per grid point over its seeds. Errors are one line
+//! `[[claim]]`s checked per grid point over its seeds, and the `[[compare]]`s (paired
+//! differences of two metrics over the same seeds) tested per grid point. Errors are one line
 //! `FILE:LINE:COLUMN: field.path: message`, as for world files.
 //!
 //! An axis value of a type the key does not take, or a key the format does not have, is an
@@ -135,12 +136,86 @@ pub struct Claim {
 impl Claim {
     /// Whether the claim is checked at a grid point with these axis values (in axis order).
     pub fn applies_to(&self, axes: &[Axis], point_values: &[SweepValue]) -> bool {
-        self.only_where.iter().all(|(key, value)| {
-            axes.iter()
-                .position(|a| a.key == *key)
-                .and_then(|i| point_values.get(i))
-                .is_some_and(|v| v.same_as(value))
-        })
+        where_matches(&self.only_where, axes, point_values)
+    }
+}
+
+/// Whether every (axis key, value) of a `where` is the point's value of that axis.
+fn where_matches(only_where: &[(String, SweepValue)], axes: &[Axis], point_values: &[SweepValue]) -> bool {
+    only_where.iter().all(|(key, value)| {
+        axes.iter()
+            .position(|a| a.key == *key)
+            .and_then(|i| point_values.get(i))
+            .is_some_and(|v| v.same_as(value))
+    })
+}
+
+/// What a [`Compare`] expects of the paired difference `d = a - b`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Expectation {
+    /// `"a < b"`: the mean difference is negative.
+    Less,
+    /// `"a > b"`: the mean difference is positive.
+    Greater,
+    /// `"equal"`: the mean difference lies within `±within` (an equivalence margin, > 0).
+    Equal {
+        /// The margin, in the metrics' unit.
+        within: f64,
+    },
+}
+
+impl Expectation {
+    /// The `expect` text: `"a < b"`, `"a > b"` or `"equal"`.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::Less => "a < b",
+            Self::Greater => "a > b",
+            Self::Equal { .. } => "equal",
+        }
+    }
+}
+
+/// The `b` side of a [`Compare`]: a second metric of the same run, or a number.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Operand {
+    /// A numeric summary field, `.`-joined.
+    Metric {
+        /// Its name.
+        name: String,
+        /// Where it is written (for the caller's check of the name).
+        at: Location,
+    },
+    /// A constant (then the comparison is a one-sample test of `a` against it).
+    Value(f64),
+}
+
+/// The default confidence of a [`Compare`]'s interval.
+pub const DEFAULT_CONFIDENCE: f64 = 0.95;
+
+/// One `[[compare]]`: the paired difference `d = a - b` of two metrics over the runs of a grid
+/// point (the same seeds), and what its confidence interval is expected to show.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Compare {
+    /// Its name in reports.
+    pub name: String,
+    /// A numeric summary field, `.`-joined.
+    pub a: String,
+    /// Where `a` is written.
+    pub a_at: Location,
+    /// The other metric, or a number.
+    pub b: Operand,
+    /// What the difference should show.
+    pub expect: Expectation,
+    /// Two-sided confidence of the interval of the mean difference, in (0, 1). Default 0.95.
+    pub confidence: f64,
+    /// Only the grid points whose axis values are these (axis key, value); empty: every point.
+    pub only_where: Vec<(String, SweepValue)>,
+}
+
+impl Compare {
+    /// Whether the comparison is made at a grid point with these axis values (in axis order).
+    pub fn applies_to(&self, axes: &[Axis], point_values: &[SweepValue]) -> bool {
+        where_matches(&self.only_where, axes, point_values)
     }
 }
 
@@ -161,6 +236,8 @@ pub struct Sweep {
     pub axes: Vec<Axis>,
     /// The claims.
     pub claims: Vec<Claim>,
+    /// The paired comparisons.
+    pub compares: Vec<Compare>,
 }
 
 impl Sweep {
@@ -371,7 +448,7 @@ impl Reader<'_> {
 
     fn sweep(&self, root: &DeTable<'_>, dir: &Path) -> Result<Sweep, WorldError> {
         let top = FieldPath::root();
-        self.only_keys(root, &top, &["sweep", "axis", "claim"])?;
+        self.only_keys(root, &top, &["sweep", "axis", "claim", "compare"])?;
         let Some(header_item) = root.get("sweep") else {
             return Err(WorldError::MissingField {
                 at: location(self.text, self.file, 0),
@@ -434,6 +511,7 @@ impl Reader<'_> {
             ));
         }
         let claims = self.claims(root.get("claim"), &axes)?;
+        let compares = self.compares(root.get("compare"), &axes)?;
         Ok(Sweep {
             name,
             world,
@@ -442,6 +520,7 @@ impl Reader<'_> {
             set,
             axes,
             claims,
+            compares,
         })
     }
 
@@ -642,42 +721,10 @@ impl Reader<'_> {
                     f
                 }
             };
-            let mut only_where = Vec::new();
-            if let Some(w) = t.get("where") {
-                let wp = cp.key("where");
-                for (key, value) in self.table(w, &wp)?.iter() {
-                    let name: &str = key.get_ref();
-                    let kp = wp.key(name);
-                    let canonical = FieldPath::parse(name)
-                        .map(|p| p.to_string())
-                        .unwrap_or_else(|_| name.to_owned());
-                    let Some(axis) = axes.iter().find(|a| a.key == canonical) else {
-                        return Err(self.inconsistent(
-                            &key.span(),
-                            &kp,
-                            format!(
-                                "`{name}` is not an axis of this sweep (axes: {})",
-                                axes.iter()
-                                    .map(|a| format!("`{}`", a.key))
-                                    .collect::<Vec<_>>()
-                                    .join(", ")
-                            ),
-                        ));
-                    };
-                    let v = self.value(value, &kp)?;
-                    if !axis.values.iter().any(|a| a.same_as(&v)) {
-                        return Err(self.inconsistent(
-                            &value.span(),
-                            &kp,
-                            format!(
-                                "{} is not one of the axis' values, so the claim would never be checked",
-                                v.toml_text()
-                            ),
-                        ));
-                    }
-                    only_where.push((canonical, v));
-                }
-            }
+            let only_where = match t.get("where") {
+                Some(w) => self.only_where(w, &cp.key("where"), axes, "claim")?,
+                None => Vec::new(),
+            };
             claims.push(Claim {
                 name,
                 metric,
@@ -688,5 +735,165 @@ impl Reader<'_> {
             });
         }
         Ok(claims)
+    }
+
+    /// A claim's or comparison's `where`: (axis key, value) pairs, each key an axis of the
+    /// sweep and each value one of its values.
+    fn only_where(
+        &self,
+        item: &Item<'_>,
+        wp: &FieldPath,
+        axes: &[Axis],
+        what: &str,
+    ) -> Result<Vec<(String, SweepValue)>, WorldError> {
+        let mut only_where = Vec::new();
+        for (key, value) in self.table(item, wp)?.iter() {
+            let name: &str = key.get_ref();
+            let kp = wp.key(name);
+            let canonical = FieldPath::parse(name)
+                .map(|p| p.to_string())
+                .unwrap_or_else(|_| name.to_owned());
+            let Some(axis) = axes.iter().find(|a| a.key == canonical) else {
+                return Err(self.inconsistent(
+                    &key.span(),
+                    &kp,
+                    format!(
+                        "`{name}` is not an axis of this sweep (axes: {})",
+                        axes.iter()
+                            .map(|a| format!("`{}`", a.key))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                ));
+            };
+            let v = self.value(value, &kp)?;
+            if !axis.values.iter().any(|a| a.same_as(&v)) {
+                return Err(self.inconsistent(
+                    &value.span(),
+                    &kp,
+                    format!(
+                        "{} is not one of the axis' values, so the {what} would never be checked",
+                        v.toml_text()
+                    ),
+                ));
+            }
+            only_where.push((canonical, v));
+        }
+        Ok(only_where)
+    }
+
+    fn compares(&self, item: Option<&Item<'_>>, axes: &[Axis]) -> Result<Vec<Compare>, WorldError> {
+        let Some(item) = item else {
+            return Ok(Vec::new());
+        };
+        let field = FieldPath::root().key("compare");
+        let DeValue::Array(list) = item.get_ref() else {
+            return Err(self.wrong_type(item, &field, "[[compare]] tables"));
+        };
+        let mut compares = Vec::new();
+        for (i, compare_item) in list.iter().enumerate() {
+            let cp = field.index(i);
+            let span = compare_item.span();
+            let t = self.table(compare_item, &cp)?;
+            self.only_keys(
+                t,
+                &cp,
+                &["name", "a", "b", "expect", "within", "confidence", "where"],
+            )?;
+            let name = self.string(self.required(t, &span, &cp, "name")?, &cp.key("name"))?;
+            let a_item = self.required(t, &span, &cp, "a")?;
+            let a = self.string(a_item, &cp.key("a"))?;
+            let b_item = self.required(t, &span, &cp, "b")?;
+            let bp = cp.key("b");
+            let b = match b_item.get_ref() {
+                DeValue::String(s) => Operand::Metric {
+                    name: s.to_string(),
+                    at: self.at(&b_item.span()),
+                },
+                DeValue::Integer(_) | DeValue::Float(_) => Operand::Value(self.number(b_item, &bp)?),
+                _ => return Err(self.wrong_type(b_item, &bp, "a metric name (string) or a number")),
+            };
+            if let Operand::Metric { name: b_name, .. } = &b
+                && *b_name == a
+            {
+                return Err(self.inconsistent(
+                    &b_item.span(),
+                    &bp,
+                    format!("`{a}` is also `a`: its paired difference is 0 in every run"),
+                ));
+            }
+            let expect_item = self.required(t, &span, &cp, "expect")?;
+            let ep = cp.key("expect");
+            let expect_text = self.string(expect_item, &ep)?;
+            let within = match t.get("within") {
+                None => None,
+                Some(v) => {
+                    let w = self.number(v, &cp.key("within"))?;
+                    if w <= 0.0 {
+                        return Err(self.out_of_range(
+                            &v.span(),
+                            &cp.key("within"),
+                            format!("the equivalence margin must be > 0, got {w}"),
+                        ));
+                    }
+                    Some((w, v.span()))
+                }
+            };
+            let expect = match (expect_text.as_str(), within) {
+                ("equal", Some((within, _))) => Expectation::Equal { within },
+                ("equal", None) => {
+                    return Err(WorldError::MissingField {
+                        at: self.at(&span),
+                        field: cp.to_string(),
+                        message: "missing field `within` (the equivalence margin of `expect = \"equal\"`)"
+                            .to_owned(),
+                    });
+                }
+                ("a < b" | "a > b", Some((_, within_span))) => {
+                    return Err(self.inconsistent(
+                        &within_span,
+                        &cp.key("within"),
+                        format!("`within` is the margin of `expect = \"equal\"`, not of {expect_text:?}"),
+                    ));
+                }
+                ("a < b", None) => Expectation::Less,
+                ("a > b", None) => Expectation::Greater,
+                _ => {
+                    return Err(self.out_of_range(
+                        &expect_item.span(),
+                        &ep,
+                        format!("{expect_text:?}: expected \"a < b\", \"a > b\" or \"equal\""),
+                    ));
+                }
+            };
+            let confidence = match t.get("confidence") {
+                None => DEFAULT_CONFIDENCE,
+                Some(v) => {
+                    let c = self.number(v, &cp.key("confidence"))?;
+                    if !(c > 0.0 && c < 1.0) {
+                        return Err(self.out_of_range(
+                            &v.span(),
+                            &cp.key("confidence"),
+                            format!("must be in (0, 1), got {c}"),
+                        ));
+                    }
+                    c
+                }
+            };
+            let only_where = match t.get("where") {
+                Some(w) => self.only_where(w, &cp.key("where"), axes, "comparison")?,
+                None => Vec::new(),
+            };
+            compares.push(Compare {
+                name,
+                a,
+                a_at: self.at(&a_item.span()),
+                b,
+                expect,
+                confidence,
+                only_where,
+            });
+        }
+        Ok(compares)
     }
 }

@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use worlds::{Bound, Sweep, SweepValue, WORLDS_DIR};
+use worlds::{Bound, DEFAULT_CONFIDENCE, Expectation, Operand, Sweep, SweepValue, WORLDS_DIR};
 
 const GOOD: &str = r#"[sweep]
 name = "t"
@@ -27,6 +27,27 @@ at_most = 0.2
 in_fraction = 0.5
 where = { "sensors.camera.range_sigma_m" = 0.03 }
 "#;
+
+/// [`GOOD`] with two comparisons (from line 22 on).
+fn with_compares() -> String {
+    GOOD.to_owned()
+        + r#"
+[[compare]]
+name = "EKF better than PF"
+a = "estimators.ekf.rmse_m.xyz"
+b = "estimators.pf.rmse_m.xyz"
+expect = "a < b"
+where = { "localization.particles" = 500 }
+
+[[compare]]
+name = "EKF equal to PF"
+a = "estimators.ekf.rmse_m.xyz"
+b = 0.1
+expect = "equal"
+within = 0.003
+confidence = 0.9
+"#
+}
 
 fn load(text: &str) -> Result<Sweep, String> {
     Sweep::from_str(text, "s.toml", Path::new(WORLDS_DIR)).map_err(|e| e.to_string())
@@ -145,6 +166,114 @@ fn a_bad_claim_is_refused() {
 }
 
 #[test]
+fn comparisons_parse_with_their_operands_margins_and_defaults() {
+    let s = load(&with_compares()).expect("valid");
+    assert_eq!(s.compares.len(), 2);
+    let (less, equal) = (&s.compares[0], &s.compares[1]);
+    assert_eq!(less.a, "estimators.ekf.rmse_m.xyz");
+    assert_eq!(less.a_at.to_string(), "s.toml:24:5");
+    match &less.b {
+        Operand::Metric { name, at } => {
+            assert_eq!(name, "estimators.pf.rmse_m.xyz");
+            assert_eq!(at.to_string(), "s.toml:25:5");
+        }
+        other => panic!("b of the first comparison: {other:?}"),
+    }
+    assert_eq!(less.expect, Expectation::Less);
+    assert_eq!(less.confidence, DEFAULT_CONFIDENCE);
+    assert!(less.applies_to(&s.axes, &s.point_values(1)));
+    assert!(!less.applies_to(&s.axes, &s.point_values(2)));
+    assert_eq!(equal.b, Operand::Value(0.1));
+    assert_eq!(equal.expect, Expectation::Equal { within: 0.003 });
+    assert_eq!(equal.confidence, 0.9);
+    assert!((0..4).all(|p| equal.applies_to(&s.axes, &s.point_values(p))));
+}
+
+#[test]
+fn a_bad_comparison_is_refused_at_its_place() {
+    let c = with_compares();
+    for (from, to, expected) in [
+        (
+            "expect = \"a < b\"",
+            "expect = \"a < b\"\nzz = 1",
+            "s.toml:27:1: compare[1].zz: unknown field `zz`",
+        ),
+        (
+            "a = \"estimators.ekf.rmse_m.xyz\"\nb = \"",
+            "b = \"",
+            "s.toml:22:1: compare[1]: missing field `a`",
+        ),
+        (
+            "b = \"estimators.pf.rmse_m.xyz\"\n",
+            "",
+            "s.toml:22:1: compare[1]: missing field `b`",
+        ),
+        (
+            "b = \"estimators.pf.rmse_m.xyz\"",
+            "b = \"estimators.ekf.rmse_m.xyz\"",
+            "s.toml:25:5: compare[1].b: `estimators.ekf.rmse_m.xyz` is also `a`",
+        ),
+        (
+            "b = 0.1",
+            "b = [0.1]",
+            "s.toml:32:5: compare[2].b: expected a metric name (string) or a number, got array",
+        ),
+        (
+            "expect = \"a < b\"",
+            "expect = \"a <= b\"",
+            "s.toml:26:10: compare[1].expect: \"a <= b\": expected \"a < b\", \"a > b\" or \"equal\"",
+        ),
+        (
+            "expect = \"a < b\"",
+            "expect = \"a < b\"\nwithin = 0.01",
+            "s.toml:27:10: compare[1].within: `within` is the margin of `expect = \"equal\"`",
+        ),
+        (
+            "within = 0.003\n",
+            "",
+            "s.toml:29:1: compare[2]: missing field `within`",
+        ),
+        (
+            "within = 0.003",
+            "within = 0.0",
+            "s.toml:34:10: compare[2].within: the equivalence margin must be > 0, got 0",
+        ),
+        (
+            "within = 0.003",
+            "within = -0.003",
+            "s.toml:34:10: compare[2].within: the equivalence margin must be > 0, got -0.003",
+        ),
+        (
+            "confidence = 0.9",
+            "confidence = 1.0",
+            "s.toml:35:14: compare[2].confidence: must be in (0, 1), got 1",
+        ),
+        (
+            "confidence = 0.9",
+            "confidence = 0",
+            "s.toml:35:14: compare[2].confidence: must be in (0, 1), got 0",
+        ),
+        (
+            "\"localization.particles\" = 500 }",
+            "\"localization.particles\" = 600 }",
+            "s.toml:27:38: compare[1].where.\"localization.particles\": 600 is not one of the axis' values, so the comparison would never be checked",
+        ),
+        (
+            "where = { \"localization.particles\"",
+            "where = { \"localization.particle\"",
+            "s.toml:27:11: compare[1].where.\"localization.particle\": `localization.particle` is not an axis",
+        ),
+    ] {
+        assert!(c.contains(from), "the test's sweep lacks {from:?}");
+        let e = refused(&c.replacen(from, to, 1));
+        assert!(
+            e.starts_with(expected),
+            "{from:?} -> {to:?}:\n got      {e}\n expected {expected}..."
+        );
+    }
+}
+
+#[test]
 fn unknown_keys_and_bad_syntax_are_refused_with_their_place() {
     let e = refused(&GOOD.replace("[[claim]]", "[[claims]]"));
     assert!(
@@ -182,6 +311,12 @@ fn the_reference_documents_every_sweep_key() {
         "at_least",
         "in_fraction",
         "where",
+        "[[compare]]",
+        "a",
+        "b",
+        "expect",
+        "within",
+        "confidence",
     ] {
         assert!(
             section.contains(&format!("`{key}`")),
@@ -196,7 +331,8 @@ fn the_reference_documents_every_sweep_key() {
             "key = \"localization.particles\"\nzz = 1",
         ),
         ("at_most = 0.2", "at_most = 0.2\nzz = 1"),
+        ("confidence = 0.9", "confidence = 0.9\nzz = 1"),
     ] {
-        assert!(refused(&GOOD.replace(from, to)).contains("unknown field `zz`"));
+        assert!(refused(&with_compares().replace(from, to)).contains("unknown field `zz`"));
     }
 }

@@ -52,7 +52,7 @@ pub fn run(args: &CheckArgs) -> Result<(), CliError> {
         if worlds::Sweep::is_sweep_text(&text) {
             match crate::sweep::plan::load_sweep(path) {
                 Ok(sweep) => println!(
-                    "{}: ok (sweep of {} run{}: {} grid point{} x {} seed{}, {} claim{})",
+                    "{}: ok (sweep of {} run{}: {} grid point{} x {} seed{}, {} claim{}, {} comparison{})",
                     path.display(),
                     sweep.runs(),
                     plural(sweep.runs()),
@@ -62,6 +62,8 @@ pub fn run(args: &CheckArgs) -> Result<(), CliError> {
                     plural(sweep.seeds.len()),
                     sweep.claims.len(),
                     plural(sweep.claims.len()),
+                    sweep.compares.len(),
+                    plural(sweep.compares.len()),
                 ),
                 Err(e) => errors.push(e),
             }

@@ -6,10 +6,11 @@ use std::path::Path;
 
 use anyhow::Context;
 use serde_json::Value;
-use worlds::{Sweep, SweepValue, World};
+use worlds::{Expectation, Location, Operand, Sweep, SweepValue, World};
 
 use crate::Simulation;
 use crate::sweep::collect::plan::PLAN_FORMAT;
+use crate::sweep::collect::plan::{Compare as PlanCompare, Expect, Operand as PlanOperand};
 use crate::sweep::collect::{PlanAxis, PlanClaim, Setting, SweepPlan};
 use crate::sweep::slurm::shell_quote;
 
@@ -67,17 +68,44 @@ pub fn sweep_plan(sweep: &Sweep, sweep_file: &Path) -> SweepPlan {
                     worlds::Bound::AtMost(_) => None,
                 },
                 in_fraction: c.in_fraction,
-                restrict_to: c
-                    .only_where
-                    .iter()
-                    .map(|(k, v)| Setting {
-                        key: k.clone(),
-                        value: json_value(v),
-                    })
-                    .collect(),
+                restrict_to: where_settings(&c.only_where),
+            })
+            .collect(),
+        compares: sweep
+            .compares
+            .iter()
+            .map(|c| PlanCompare {
+                name: c.name.clone(),
+                a: c.a.clone(),
+                b: match &c.b {
+                    Operand::Metric { name, .. } => PlanOperand::Metric(name.clone()),
+                    Operand::Value(x) => PlanOperand::Value(*x),
+                },
+                expect: match c.expect {
+                    Expectation::Less => Expect::Less,
+                    Expectation::Greater => Expect::Greater,
+                    Expectation::Equal { .. } => Expect::Equal,
+                },
+                within: match c.expect {
+                    Expectation::Equal { within } => Some(within),
+                    Expectation::Less | Expectation::Greater => None,
+                },
+                confidence: c.confidence,
+                restrict_to: where_settings(&c.only_where),
             })
             .collect(),
     }
+}
+
+/// A `where` as plan settings.
+fn where_settings(only_where: &[(String, SweepValue)]) -> Vec<Setting> {
+    only_where
+        .iter()
+        .map(|(k, v)| Setting {
+            key: k.clone(),
+            value: json_value(v),
+        })
+        .collect()
 }
 
 /// A TOML value's text as JSON (through [`SweepValue`]).
@@ -103,39 +131,49 @@ pub fn run_command(sweep: &Sweep, run: usize) -> String {
     words.join(" ")
 }
 
-/// Reads and checks a sweep file: [`Sweep::from_file`], then every claim's metric against the
-/// numeric fields that a run of the sweep's world writes to summary.json.
+/// Reads and checks a sweep file: [`Sweep::from_file`], then every claim's metric and every
+/// comparison's metrics against the numeric fields that a run of the sweep's world writes to
+/// summary.json.
 pub fn load_sweep(path: &Path) -> anyhow::Result<Sweep> {
     let sweep = Sweep::from_file(path)?;
-    if sweep.claims.is_empty() {
+    let mut metrics: Vec<(&str, &Location, String)> = Vec::new();
+    for (i, claim) in sweep.claims.iter().enumerate() {
+        metrics.push((
+            &claim.metric,
+            &claim.metric_at,
+            format!("claim[{}].metric", i + 1),
+        ));
+    }
+    for (i, compare) in sweep.compares.iter().enumerate() {
+        metrics.push((&compare.a, &compare.a_at, format!("compare[{}].a", i + 1)));
+        if let Operand::Metric { name, at } = &compare.b {
+            metrics.push((name, at, format!("compare[{}].b", i + 1)));
+        }
+    }
+    if metrics.is_empty() {
         return Ok(sweep);
     }
     let world = World::from_file_with(&sweep.world, &sweep.set)?;
     let names = metric_names(&world).with_context(|| format!("building {}", sweep.world.display()))?;
-    for (i, claim) in sweep.claims.iter().enumerate() {
+    for (metric, at, field) in metrics {
         let Some(names) = &names else {
             anyhow::bail!(
-                "{}: claim[{}].metric: the world {} writes no summary (it has no [localization]), so no claim can be checked",
-                claim.metric_at,
-                i + 1,
+                "{at}: {field}: the world {} writes no summary (it has no [localization]), so no claim or comparison can be checked",
                 sweep.world.display()
             );
         };
-        if !names.contains(&claim.metric) {
+        if !names.iter().any(|n| n == metric) {
             let near: Vec<&str> = names
                 .iter()
                 .filter(|n| {
-                    let last = claim.metric.rsplit('.').next().unwrap_or("");
-                    n.ends_with(last) || n.starts_with(claim.metric.split('.').next().unwrap_or(""))
+                    let last = metric.rsplit('.').next().unwrap_or("");
+                    n.ends_with(last) || n.starts_with(metric.split('.').next().unwrap_or(""))
                 })
                 .map(String::as_str)
                 .take(12)
                 .collect();
             anyhow::bail!(
-                "{}: claim[{}].metric: summary.json has no numeric field `{}`{}",
-                claim.metric_at,
-                i + 1,
-                claim.metric,
+                "{at}: {field}: summary.json has no numeric field `{metric}`{}",
                 if near.is_empty() {
                     String::new()
                 } else {

@@ -83,6 +83,35 @@ pub enum CollectError {
         /// The key.
         key: String,
     },
+    /// A comparison's margin does not fit its expectation: `equal` needs a finite `within`
+    /// > 0, `a < b` and `a > b` take none.
+    #[error(
+        "compare {compare:?}: expect {expect:?} with within {within:?}: `equal` needs a margin > 0, the others none"
+    )]
+    CompareMargin {
+        /// The comparison's name.
+        compare: String,
+        /// Its expectation.
+        expect: &'static str,
+        /// Its margin.
+        within: Option<f64>,
+    },
+    /// A comparison's confidence is outside (0, 1).
+    #[error("compare {compare:?}: confidence {confidence} is outside (0, 1)")]
+    CompareConfidence {
+        /// The comparison's name.
+        compare: String,
+        /// Its confidence.
+        confidence: f64,
+    },
+    /// A comparison's `where` names a key that is neither an axis nor a `set` key.
+    #[error("compare {compare:?}: where-key {key:?} is neither an axis nor a set key")]
+    UnknownCompareWhereKey {
+        /// The comparison's name.
+        compare: String,
+        /// The key.
+        key: String,
+    },
     /// A line of a run file, other than its last, is not a run record.
     #[error("{}:{line}: not a run record: {source}", path.display())]
     BadRecord {

@@ -7,6 +7,7 @@ use serde_json::Value;
 
 use super::aggregate::{AggregateWriter, TQuantiles, describe};
 use super::claims::{ClaimChecker, ClaimOutcome};
+use super::comparisons::{ComparisonChecker, ComparisonOutcome, ComparisonsWriter};
 use super::error::CollectError;
 use super::flatten::{LeafValue, flatten_summary};
 use super::index::{RecordIndex, RecordReader};
@@ -25,6 +26,8 @@ pub const RESULTS_CSV: &str = "results.csv";
 pub const TIMINGS_CSV: &str = "timings.csv";
 /// Statistics per grid point and metric.
 pub const AGGREGATE_CSV: &str = "aggregate.csv";
+/// Each comparison per grid point.
+pub const COMPARISONS_CSV: &str = "comparisons.csv";
 /// The human-readable report.
 pub const REPORT_MD: &str = "report.md";
 
@@ -56,6 +59,12 @@ pub struct CollectOutcome {
     pub claims_failed: usize,
     /// Each claim per grid point, in plan order.
     pub claims: Vec<ClaimOutcome>,
+    /// Comparisons in the plan.
+    pub comparisons_checked: usize,
+    /// Comparisons that do not hold (not shown at some point they cover).
+    pub comparisons_failed: usize,
+    /// Each comparison per grid point, in plan order.
+    pub comparisons: Vec<ComparisonOutcome>,
     /// The results' column names, in order.
     pub columns: Vec<String>,
     /// The plots written.
@@ -63,14 +72,19 @@ pub struct CollectOutcome {
 }
 
 impl CollectOutcome {
-    /// Whether the sweep passed: every planned run recorded and ok, every claim holding.
+    /// Whether the sweep passed: every planned run recorded and ok, every claim holding, every
+    /// comparison shown.
     pub fn all_passed(&self) -> bool {
-        self.runs_failed == 0 && self.runs_missing == 0 && self.claims_failed == 0
+        self.runs_failed == 0
+            && self.runs_missing == 0
+            && self.claims_failed == 0
+            && self.comparisons_failed == 0
     }
 
-    /// `N runs: N ok, N failed, N missing; claims: N of N hold`.
+    /// `N runs: N ok, N failed, N missing; claims: N of N hold` and, when the plan has
+    /// comparisons, `; comparisons: N of N shown`.
     pub fn one_line(&self) -> String {
-        format!(
+        let mut line = format!(
             "{} runs planned: {} ok, {} failed, {} missing; claims: {} of {} hold",
             self.runs_planned,
             self.runs_ok,
@@ -78,7 +92,15 @@ impl CollectOutcome {
             self.runs_missing,
             self.claims_checked - self.claims_failed,
             self.claims_checked
-        )
+        );
+        if self.comparisons_checked > 0 {
+            line.push_str(&format!(
+                "; comparisons: {} of {} shown",
+                self.comparisons_checked - self.comparisons_failed,
+                self.comparisons_checked
+            ));
+        }
+        line
     }
 
     /// What keeps the sweep from passing, e.g. `2 runs failed, 1 claim failed` (empty when it
@@ -103,6 +125,10 @@ impl CollectOutcome {
         if self.claims_failed > 0 {
             let n = self.claims_failed as u64;
             out.push(format!("{n} claim{} failed", plural(n)));
+        }
+        if self.comparisons_failed > 0 {
+            let n = self.comparisons_failed as u64;
+            out.push(format!("{n} comparison{} not shown", plural(n)));
         }
         out.join(", ")
     }
@@ -201,9 +227,11 @@ fn results_columns(plan: &SweepPlan, index: &RecordIndex) -> Result<Vec<Column>,
 /// * `aggregate.csv`: per grid point and summary column, the statistics of the non-null
 ///   values of the ok runs (mean, sample std, Student's t 95 % interval, median, 5th and
 ///   95th percentiles as numpy computes them);
+/// * `comparisons.csv`: per comparison and grid point it covers, the paired differences'
+///   statistics and verdict (see [`super::comparisons`]);
 /// * `timings.csv`: wall time, real-time factor, host and shard per recorded run;
-/// * `report.md`: the sweep, run counts, each claim per grid point, the failed runs with
-///   their errors and commands;
+/// * `report.md`: the sweep, run counts, each claim and comparison per grid point, the failed
+///   runs with their errors and commands;
 /// * `plots/*.png`: the main metrics against each numeric axis (see [`super::plots`]).
 ///
 /// No more than one record is held at a time: the first pass keeps each run's place in its
@@ -224,10 +252,13 @@ pub fn collect(dir: &Path) -> Result<CollectOutcome, CollectError> {
     let results_csv = Staged::new(dir, RESULTS_CSV);
     let timings_csv = Staged::new(dir, TIMINGS_CSV);
     let aggregate_csv = Staged::new(dir, AGGREGATE_CSV);
+    let comparisons_csv = Staged::new(dir, COMPARISONS_CSV);
     let mut results = ResultsWriter::create(&results_parquet.partial, &results_csv.partial, columns)?;
     let mut timings = TimingsWriter::create(&timings_csv.partial)?;
     let mut aggregate = AggregateWriter::create(&aggregate_csv.partial, &axis_keys)?;
     let mut claims = ClaimChecker::new(&plan)?;
+    let mut comparisons = ComparisonChecker::new(&plan, |key| metric_of.get(key).copied());
+    let mut comparisons_out = ComparisonsWriter::create(&comparisons_csv.partial, &axis_keys)?;
     let mut plots = PlotData::new(&plan, &metric_keys);
     let mut reader = RecordReader::new(&index);
     let mut t_quantiles = TQuantiles::default();
@@ -245,6 +276,7 @@ pub fn collect(dir: &Path) -> Result<CollectOutcome, CollectError> {
             .zip(&axis_types)
             .map(|(v, &ty)| AxisValue::new(v, ty))
             .collect();
+        comparisons.start_point(&plan, point);
         for seed_index in 0..per_point {
             let run = point * per_point + seed_index;
             let Some(place) = index.places[run as usize] else {
@@ -272,6 +304,7 @@ pub fn collect(dir: &Path) -> Result<CollectOutcome, CollectError> {
                     values.extend(v.as_f64());
                 }
                 plots.observe_run(point, seed_index as u32, &run_values);
+                comparisons.observe_run(&run_values);
             }
             let mut cells: Vec<Cell<'_>> = Vec::with_capacity(column_names.len());
             cells.extend([Cell::Int(run as i64), Cell::Int(point as i64)]);
@@ -293,6 +326,12 @@ pub fn collect(dir: &Path) -> Result<CollectOutcome, CollectError> {
                 .map_or(&[][..], |&i| point_values[i].as_slice())
         });
         let axis_cells: Vec<Cell<'_>> = axis_values.iter().map(AxisValue::cell).collect();
+        for i in comparisons.finish_point(&plan, point)? {
+            let outcome = comparisons.outcome(i);
+            if let Some(at) = outcome.points.last() {
+                comparisons_out.write_row(outcome, at, &axis_cells)?;
+            }
+        }
         for (metric, values) in point_values.iter_mut().enumerate() {
             let stats = describe(values, &mut t_quantiles)?;
             aggregate.write_row(point, &axis_cells, metric_keys[metric], &stats)?;
@@ -303,8 +342,10 @@ pub fn collect(dir: &Path) -> Result<CollectOutcome, CollectError> {
     results.finish()?;
     timings.finish()?;
     aggregate.finish()?;
+    comparisons_out.finish()?;
 
     let claims = claims.finish();
+    let comparisons = comparisons.finish();
     let mut outcome = CollectOutcome {
         runs_planned: plan.runs,
         runs_recorded: runs_ok + runs_failed,
@@ -316,6 +357,9 @@ pub fn collect(dir: &Path) -> Result<CollectOutcome, CollectError> {
         claims_checked: claims.len(),
         claims_failed: claims.iter().filter(|c| !c.holds()).count(),
         claims,
+        comparisons_checked: comparisons.len(),
+        comparisons_failed: comparisons.iter().filter(|c| !c.holds()).count(),
+        comparisons,
         columns: column_names,
         plots: Vec::new(),
     };
@@ -333,6 +377,7 @@ pub fn collect(dir: &Path) -> Result<CollectOutcome, CollectError> {
         &results_csv,
         &timings_csv,
         &aggregate_csv,
+        &comparisons_csv,
         &report,
     ] {
         staged.commit()?;

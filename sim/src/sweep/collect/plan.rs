@@ -1,6 +1,6 @@
 //! The resolved plan of a sweep (`DIR/sweep.json`, format [`PLAN_FORMAT`]) and its grid
-//! arithmetic: which grid point and seed a run index stands for, and which points a claim
-//! covers.
+//! arithmetic: which grid point and seed a run index stands for, and which points a claim or
+//! a comparison covers.
 
 use std::path::Path;
 
@@ -45,6 +45,9 @@ pub struct SweepPlan {
     /// What the sweep must show.
     #[serde(default)]
     pub claims: Vec<Claim>,
+    /// Paired comparisons the sweep must show.
+    #[serde(default)]
+    pub compares: Vec<Compare>,
 }
 
 /// One `key = value` world setting.
@@ -84,6 +87,72 @@ pub struct Claim {
     /// Axis (or `set`) values the claim is restricted to; empty: every point.
     #[serde(rename = "where", default)]
     pub restrict_to: Vec<Setting>,
+}
+
+/// A paired comparison: at the grid points its `where` selects, the mean of `d = a - b` over
+/// the ok runs where both are non-null, its confidence interval tested against `expect`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Compare {
+    /// The comparison's name.
+    pub name: String,
+    /// A flattened summary key.
+    pub a: String,
+    /// Another flattened summary key, or a number.
+    pub b: Operand,
+    /// What the interval of the mean difference should show.
+    pub expect: Expect,
+    /// The equivalence margin of [`Expect::Equal`] (> 0); `None` for the others.
+    #[serde(default)]
+    pub within: Option<f64>,
+    /// Two-sided confidence of the interval, in (0, 1).
+    pub confidence: f64,
+    /// Axis (or `set`) values the comparison is restricted to; empty: every point.
+    #[serde(rename = "where", default)]
+    pub restrict_to: Vec<Setting>,
+}
+
+/// The `b` side of a [`Compare`]: a summary key (a JSON string) or a number.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Operand {
+    /// A flattened summary key.
+    Metric(String),
+    /// A constant.
+    Value(f64),
+}
+
+impl std::fmt::Display for Operand {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Metric(key) => write!(f, "{key}"),
+            Self::Value(x) => write!(f, "{x}"),
+        }
+    }
+}
+
+/// What a [`Compare`] expects of the mean of `d = a - b`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Expect {
+    /// The interval lies below 0.
+    #[serde(rename = "a < b")]
+    Less,
+    /// The interval lies above 0.
+    #[serde(rename = "a > b")]
+    Greater,
+    /// The interval lies inside `[-within, within]`.
+    #[serde(rename = "equal")]
+    Equal,
+}
+
+impl Expect {
+    /// As written in sweep files: `a < b`, `a > b`, `equal`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Less => "a < b",
+            Self::Greater => "a > b",
+            Self::Equal => "equal",
+        }
+    }
 }
 
 /// A claim's bound on its metric.
@@ -184,18 +253,48 @@ impl SweepPlan {
                     in_fraction: claim.in_fraction,
                 });
             }
-            for r in &claim.restrict_to {
-                let known =
-                    self.axes.iter().any(|a| a.key == r.key) || self.set.iter().any(|s| s.key == r.key);
-                if !known {
-                    return Err(CollectError::UnknownWhereKey {
-                        claim: claim.name.clone(),
-                        key: r.key.clone(),
-                    });
-                }
+            if let Some(key) = self.unknown_where_key(&claim.restrict_to) {
+                return Err(CollectError::UnknownWhereKey {
+                    claim: claim.name.clone(),
+                    key: key.to_owned(),
+                });
+            }
+        }
+        for compare in &self.compares {
+            let margin_ok = match (compare.expect, compare.within) {
+                (Expect::Equal, Some(w)) => w > 0.0 && w.is_finite(),
+                (Expect::Equal, None) => false,
+                (Expect::Less | Expect::Greater, within) => within.is_none(),
+            };
+            if !margin_ok {
+                return Err(CollectError::CompareMargin {
+                    compare: compare.name.clone(),
+                    expect: compare.expect.as_str(),
+                    within: compare.within,
+                });
+            }
+            if !(compare.confidence > 0.0 && compare.confidence < 1.0) {
+                return Err(CollectError::CompareConfidence {
+                    compare: compare.name.clone(),
+                    confidence: compare.confidence,
+                });
+            }
+            if let Some(key) = self.unknown_where_key(&compare.restrict_to) {
+                return Err(CollectError::UnknownCompareWhereKey {
+                    compare: compare.name.clone(),
+                    key: key.to_owned(),
+                });
             }
         }
         Ok(())
+    }
+
+    /// The first key of `restrict_to` that is neither an axis nor a `set` key.
+    fn unknown_where_key<'r>(&self, restrict_to: &'r [Setting]) -> Option<&'r str> {
+        restrict_to
+            .iter()
+            .find(|r| !(self.axes.iter().any(|a| a.key == r.key) || self.set.iter().any(|s| s.key == r.key)))
+            .map(|r| r.key.as_str())
     }
 
     /// Grid points: the product of the axis lengths (1 without axes; `u64::MAX` on overflow).
@@ -246,8 +345,18 @@ impl SweepPlan {
     /// Whether `claim` covers grid point `point`: each of its `where` entries equals the
     /// point's axis value, or the `set` value for a key that is not an axis.
     pub fn claim_covers(&self, claim: &Claim, point: u64) -> bool {
+        self.covers(&claim.restrict_to, point)
+    }
+
+    /// Whether `compare` covers grid point `point` (its `where` as a claim's).
+    pub fn compare_covers(&self, compare: &Compare, point: u64) -> bool {
+        self.covers(&compare.restrict_to, point)
+    }
+
+    /// Whether every entry of a `where` matches grid point `point`.
+    fn covers(&self, restrict_to: &[Setting], point: u64) -> bool {
         let values = self.point_values(point);
-        claim.restrict_to.iter().all(|r| {
+        restrict_to.iter().all(|r| {
             if let Some(i) = self.axes.iter().position(|a| a.key == r.key) {
                 json_equal(values[i], &r.value)
             } else {

@@ -1,5 +1,5 @@
-//! `report.md`: the sweep, its run counts, each claim per grid point, and every failed run
-//! with its error and the command that reproduces it.
+//! `report.md`: the sweep, its run counts, each claim and comparison per grid point, and every
+//! failed run with its error and the command that reproduces it.
 
 use std::fmt::Write as _;
 use std::fs::File;
@@ -8,6 +8,7 @@ use std::path::Path;
 
 use super::CollectOutcome;
 use super::claims::ClaimOutcome;
+use super::comparisons::ComparisonOutcome;
 use super::error::CollectError;
 use super::plan::{SweepPlan, display_json};
 use super::record::RunRecord;
@@ -113,7 +114,90 @@ fn claim_section(out: &mut String, plan: &SweepPlan, claim: &ClaimOutcome) {
     out.push('\n');
 }
 
-/// The header part of the report: the sweep, the counts and the claims.
+/// A number for a table cell: 4 decimals (`-0.0031`), in scientific notation below 0.001
+/// (`2.500e-5`), `-` for none.
+fn number(x: Option<f64>) -> String {
+    match x {
+        None => "-".to_owned(),
+        Some(x) if x != 0.0 && x.abs() < 1e-3 => format!("{x:.3e}"),
+        Some(x) => format!("{x:.4}"),
+    }
+}
+
+/// The comparison's table: one row per covered point.
+fn comparison_section(out: &mut String, plan: &SweepPlan, compare: &ComparisonOutcome) {
+    let verdict = if compare.holds() { "shown" } else { "NOT SHOWN" };
+    let _ = writeln!(
+        out,
+        "### {}: {verdict}
+",
+        compare.name
+    );
+    let where_text = plan
+        .compares
+        .iter()
+        .find(|c| c.name == compare.name)
+        .map(|c| {
+            c.restrict_to
+                .iter()
+                .map(|r| format!("`{} = {}`", r.key, display_json(&r.value)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        })
+        .unwrap_or_default();
+    let _ = writeln!(
+        out,
+        "a = `{}`, b = `{}`, d = a - b paired by seed over the ok runs where both are non-null; \
+         expected `{}` by the {} % t interval of the mean of d at every grid point{}.\n",
+        compare.a,
+        compare.b,
+        compare.expectation_text(),
+        100.0 * compare.confidence,
+        if where_text.is_empty() {
+            String::new()
+        } else {
+            format!(" with {where_text}")
+        }
+    );
+    if compare.points.is_empty() {
+        let _ = writeln!(out, "The comparison covers no grid point, so it does not hold.\n");
+        return;
+    }
+    let mut header = String::from("| point |");
+    let mut rule = String::from("|---:|");
+    for axis in &plan.axes {
+        let _ = write!(header, " {} |", cell(&axis.key));
+        rule.push_str("---|");
+    }
+    header.push_str(" n/runs | mean d | sd d | interval | share a<b | verdict |");
+    rule.push_str("---:|---:|---:|---|---:|---|");
+    let _ = writeln!(out, "{header}\n{rule}");
+    for p in &compare.points {
+        let _ = write!(out, "| {} |", p.point);
+        for v in plan.point_values(p.point) {
+            let _ = write!(out, " {} |", cell(&display_json(v)));
+        }
+        let interval = p.stats.ci.map_or_else(
+            || "-".to_owned(),
+            |(lo, hi)| format!("[{}, {}]", number(Some(lo)), number(Some(hi))),
+        );
+        let _ = writeln!(
+            out,
+            " {}/{} | {} | {} | {interval} | {} | {} |",
+            p.stats.n,
+            p.planned_runs,
+            number(p.stats.mean),
+            number(p.stats.sd),
+            p.stats
+                .share_a_less
+                .map_or_else(|| "-".to_owned(), |s| format!("{s:.3}")),
+            compare.verdict_text(p)
+        );
+    }
+    out.push('\n');
+}
+
+/// The header part of the report: the sweep, the counts, the claims and the comparisons.
 pub fn head(plan: &SweepPlan, outcome: &CollectOutcome, missing_runs: &[u64]) -> String {
     let mut out = String::new();
     let _ = writeln!(out, "# Sweep {}\n", plan.name);
@@ -172,6 +256,18 @@ pub fn head(plan: &SweepPlan, outcome: &CollectOutcome, missing_runs: &[u64]) ->
         );
         for claim in &o.claims {
             claim_section(&mut out, plan, claim);
+        }
+    }
+    if !o.comparisons.is_empty() {
+        let _ = writeln!(out, "## Comparisons\n");
+        let _ = writeln!(
+            out,
+            "{} of {} comparisons shown.\n",
+            o.comparisons_checked - o.comparisons_failed,
+            o.comparisons_checked
+        );
+        for compare in &o.comparisons {
+            comparison_section(&mut out, plan, compare);
         }
     }
     let _ = writeln!(out, "## Failed runs\n");
@@ -234,6 +330,15 @@ mod tests {
         assert_eq!(ranges(&[1, 2, 3, 7, 9, 10]), "1-3, 7, 9-10");
         assert_eq!(ranges(&[]), "");
         assert_eq!(ranges(&[5]), "5");
+    }
+
+    #[test]
+    fn small_numbers_keep_their_digits() {
+        let got: Vec<String> = [Some(-0.00312), Some(2.5e-5), Some(0.0), Some(272.25), None]
+            .into_iter()
+            .map(number)
+            .collect();
+        assert_eq!(got, ["-0.0031", "2.500e-5", "0.0000", "272.2500", "-"]);
     }
 
     #[test]

@@ -1,7 +1,8 @@
 //! Run metrics: each estimator's error against the truth at every MRL step,
 //! the posterior Cramér-Rao bound of the quadrotor position, the solvability
-//! of the chosen triads, the triad switches, and the run [`Summary`] (JSON and
-//! a terminal table).
+//! of the chosen triads, the triad switches and how they follow the policy's
+//! order, the formation's turn, and the run [`Summary`] (JSON and a terminal
+//! table).
 //!
 //! [`RunMetrics`] is fed one [`MrlStepOutput`] and the true quadrotor position
 //! per MRL step (plus, optionally, robot pose and path errors), so a summary
@@ -12,7 +13,8 @@ use std::fmt::Write as _;
 
 use localization::estimator::{VelocityModel, mahalanobis2};
 use localization::solvability::{TriadUncertainty, solvability_exact};
-use nalgebra::{Matrix3, Vector3};
+use localization::triad::TriadPolicy;
+use nalgebra::{Matrix3, Vector2, Vector3};
 use serde::Serialize;
 
 use crate::mrl::{EstimatorKind, FixFailures, MrlConfig, MrlStepOutput, RangeUsed};
@@ -101,8 +103,9 @@ impl Default for Fnv1a {
     }
 }
 
-/// Thresholds and the process model of the bound.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Thresholds, the process model of the bound and the triad order the switches are
+/// judged against.
+#[derive(Debug, Clone, PartialEq)]
 pub struct MetricsConfig {
     /// See [`TRACKED_THRESHOLD_M`].
     pub tracked_threshold_m: f64,
@@ -112,6 +115,9 @@ pub struct MetricsConfig {
     pub solvable_threshold: f64,
     /// The estimators' process model (Eq. 5.1-5.5, 10.7), for the bound.
     pub process: VelocityModel,
+    /// The DOP-threshold policy's `order` (Table 9.1 numbers), against which
+    /// [`TriadOrderSummary`] counts the switches; `None` for a policy without one.
+    pub triad_order: Option<Vec<usize>>,
 }
 
 impl Default for MetricsConfig {
@@ -121,15 +127,20 @@ impl Default for MetricsConfig {
             lost_after_s: LOST_AFTER_S,
             solvable_threshold: SOLVABLE_THRESHOLD,
             process: VelocityModel::default(),
+            triad_order: None,
         }
     }
 }
 
 impl MetricsConfig {
-    /// The defaults with the process model of `node`.
+    /// The defaults with the process model and the triad order of `node`.
     pub fn for_node(node: &MrlConfig) -> Self {
         Self {
             process: node.process,
+            triad_order: match &node.triad {
+                TriadPolicy::DopThreshold { order, .. } => Some(order.clone()),
+                _ => None,
+            },
             ..Self::default()
         }
     }
@@ -440,6 +451,83 @@ pub struct TriadSwitch {
     pub robots: [usize; 3],
 }
 
+/// How a run's triad switches follow the DOP-threshold policy's `order` (Sec. 9.1: "the
+/// first available formation is f123, the second f234 and so on"; Sec. 9.2: "the formation
+/// selected is repeated each time the UAV makes a turn").
+///
+/// The order is read cyclically, `order[0], order[1], ..., order[n-1], order[0], ...`;
+/// `passed` is the length of the longest start of that sequence which the entries of
+/// [`Summary::triads`] (the first choice included) contain in sequence, not necessarily
+/// adjacent (taken greedily, which finds the longest), and `out_of_order` counts the other
+/// entries (a skip, a step back, a triad not in `order`, a brief stray choice). So
+/// `passed >= 3` on linear_five says the run went through f123, f234 and f345 in that order;
+/// `passed + out_of_order` is the number of entries, and `out_of_order = 0` says it chose
+/// nothing else.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct TriadOrderSummary {
+    /// Triads of the cyclic order passed in sequence.
+    pub passed: u64,
+    /// Entries that are not part of that sequence.
+    pub out_of_order: u64,
+}
+
+impl TriadOrderSummary {
+    /// Counts `switches` against `order` (see the type's docs).
+    pub fn of(switches: &[TriadSwitch], order: &[usize]) -> Self {
+        let mut passed = 0;
+        if !order.is_empty() {
+            for s in switches {
+                if s.number == order[passed as usize % order.len()] {
+                    passed += 1;
+                }
+            }
+        }
+        Self {
+            passed,
+            out_of_order: switches.len() as u64 - passed,
+        }
+    }
+}
+
+/// How far the formation turned over the run: the direction of robot 1 -> robot 2 (true
+/// positions, at every MRL step), whose perpendicular is the formation heading psi_C
+/// (Sec. 8.3), followed continuously (unwrapped; successive steps must differ by less than
+/// half a turn, which they do at 100 Hz).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FormationTurn {
+    /// Signed turn from the first step to the last, deg (counter-clockwise positive).
+    pub turned_deg: f64,
+    /// Largest |turn| from the first step at any step, deg.
+    pub max_abs_turned_deg: f64,
+}
+
+/// The accumulator of [`FormationTurn`].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct TurnTracker {
+    last_rad: Option<f64>,
+    turned_rad: f64,
+    max_abs_turned_rad: f64,
+}
+
+impl TurnTracker {
+    fn observe(&mut self, angle_rad: f64) {
+        if let Some(last) = self.last_rad {
+            let pi = std::f64::consts::PI;
+            let step = (angle_rad - last + pi).rem_euclid(std::f64::consts::TAU) - pi;
+            self.turned_rad += step;
+            self.max_abs_turned_rad = self.max_abs_turned_rad.max(self.turned_rad.abs());
+        }
+        self.last_rad = Some(angle_rad);
+    }
+
+    fn turn(&self) -> Option<FormationTurn> {
+        self.last_rad.map(|_| FormationTurn {
+            turned_deg: self.turned_rad.to_degrees(),
+            max_abs_turned_deg: self.max_abs_turned_rad.to_degrees(),
+        })
+    }
+}
+
 /// Root mean square of a scalar.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 struct Rms {
@@ -481,6 +569,8 @@ pub struct RunMetrics {
     triads: Vec<TriadSwitch>,
     robots: BTreeMap<usize, Rms>,
     uav_path: Rms,
+    formation_turn: TurnTracker,
+    initialised_at_ns: Option<i64>,
 }
 
 impl RunMetrics {
@@ -498,6 +588,8 @@ impl RunMetrics {
             triads: Vec::new(),
             robots: BTreeMap::new(),
             uav_path: Rms::default(),
+            formation_turn: TurnTracker::default(),
+            initialised_at_ns: None,
         }
     }
 
@@ -533,6 +625,9 @@ impl RunMetrics {
         truth: &Vector3<f64>,
     ) -> Option<SolvabilityCheck> {
         self.steps += 1;
+        if out.initialised && self.initialised_at_ns.is_none() {
+            self.initialised_at_ns = Some(out.t_ns);
+        }
         for e in &out.estimators {
             let (stats, counts) = self.estimators.entry(e.kind).or_insert_with(|| {
                 (
@@ -614,6 +709,12 @@ impl RunMetrics {
         self.uav_path.add(error_m);
     }
 
+    /// One sample of the true positions of robots 1 and 2 (m), for [`FormationTurn`].
+    pub fn observe_formation(&mut self, robot1_m: &Vector2<f64>, robot2_m: &Vector2<f64>) {
+        let v12 = robot2_m - robot1_m;
+        self.formation_turn.observe(v12.y.atan2(v12.x));
+    }
+
     /// The error statistics of one estimator.
     pub fn estimator(&self, kind: EstimatorKind) -> Option<&ErrorStats> {
         self.estimators.get(&kind).map(|(s, _)| s)
@@ -646,6 +747,7 @@ impl RunMetrics {
 
     /// The run summary.
     pub fn summary(&self, run: &RunInfo) -> Summary {
+        let crlb_rms_m = self.crlb.rms();
         let estimators = self
             .estimators
             .iter()
@@ -661,6 +763,7 @@ impl RunMetrics {
                         fix_updates: c.fix_updates,
                         range_updates: c.range_updates,
                         gated_updates: c.gated,
+                        rmse_over_crlb: s.rmse().xyz / crlb_rms_m.xyz,
                     },
                 )
             })
@@ -673,10 +776,16 @@ impl RunMetrics {
             real_time_factor: run.sim_time_s / run.wall_time_s,
             active_estimator: run.active_estimator.name().to_string(),
             estimators,
-            crlb_rms_m: self.crlb.rms(),
+            crlb_rms_m,
             solvable_fraction: self.solvable_fraction(),
             fix_failures: self.fix_failures,
             triads: self.triads.clone(),
+            triad_order: self
+                .config
+                .triad_order
+                .as_deref()
+                .map(|order| TriadOrderSummary::of(&self.triads, order)),
+            formation_turn: self.formation_turn.turn(),
             robots: self
                 .robots
                 .iter()
@@ -689,6 +798,7 @@ impl RunMetrics {
                 path_rmse_m: self.uav_path.value(),
             },
             mrl_steps: self.steps,
+            initialised_at_s: self.initialised_at_ns.map(s_from_ns),
             fixes: self.fixes,
             overrides: Vec::new(),
         }
@@ -729,6 +839,8 @@ pub struct EstimatorSummary {
     pub range_updates: u64,
     /// Updates rejected whole by the gate.
     pub gated_updates: u64,
+    /// `rmse_m.xyz` over the bound's `crlb_rms_m.xyz` (null without either).
+    pub rmse_over_crlb: f64,
 }
 
 /// One robot in the summary.
@@ -773,12 +885,20 @@ pub struct Summary {
     pub fix_failures: FixFailures,
     /// Triad switches.
     pub triads: Vec<TriadSwitch>,
+    /// How the switches follow the DOP-threshold policy's order (absent for other policies).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub triad_order: Option<TriadOrderSummary>,
+    /// How far the formation (robot 1 -> robot 2) turned (absent with fewer than two robots).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub formation_turn: Option<FormationTurn>,
     /// Robots, by id.
     pub robots: Vec<RobotSummary>,
     /// The quadrotor.
     pub uav: UavSummary,
     /// MRL steps observed.
     pub mrl_steps: u64,
+    /// Time of the first MRL step with an estimate, s (null: never initialised).
+    pub initialised_at_s: Option<f64>,
     /// Fixes computed.
     pub fixes: u64,
     /// The `--set KEY=VALUE` overrides the world was run with, in order (see
@@ -912,5 +1032,63 @@ mod tests {
         first.add_range(&truth, &stations[0], &fresh[1].station_cov, 0.05);
         first.predict(0.01);
         assert_eq!(old.bound(), first.bound());
+    }
+
+    fn switches(numbers: &[usize]) -> Vec<TriadSwitch> {
+        numbers
+            .iter()
+            .enumerate()
+            .map(|(i, &number)| TriadSwitch {
+                t_s: i as f64,
+                number,
+                robots: [1, 2, 3],
+            })
+            .collect()
+    }
+
+    #[test]
+    fn triad_order_counts_the_order_passed_and_the_strays() {
+        let order = [1, 7, 10, 2, 4];
+        let count = |numbers: &[usize]| {
+            let o = TriadOrderSummary::of(&switches(numbers), &order);
+            (o.passed, o.out_of_order)
+        };
+        assert_eq!(count(&[1, 7, 10]), (3, 0));
+        assert_eq!(count(&[]), (0, 0));
+        // A stray choice before f123 (linear_five's start-up on some seeds) does not undo the
+        // pass, but counts.
+        assert_eq!(count(&[2, 1, 7, 10]), (3, 1));
+        // Starting elsewhere than order[0], skipping f234, stepping back.
+        assert_eq!(count(&[7, 10]), (0, 2));
+        assert_eq!(count(&[1, 10]), (1, 1));
+        assert_eq!(count(&[1, 7, 1, 7, 10]), (3, 2));
+        // Cyclic: the last of the order is followed by the first.
+        assert_eq!(count(&[1, 7, 10, 2, 4, 1, 7]), (7, 0));
+    }
+
+    #[test]
+    fn formation_turn_unwraps_across_pi_and_keeps_the_largest() {
+        let mut m = RunMetrics::new(MetricsConfig::default());
+        let origin = Vector2::zeros();
+        // From 170 deg through 180 to 210 deg (+40), then back to 190 deg.
+        for deg in (170..=210).chain([190]) {
+            let a = f64::from(deg).to_radians();
+            m.observe_formation(&origin, &Vector2::new(a.cos(), a.sin()));
+        }
+        let turn = m.formation_turn.turn().unwrap();
+        assert!(
+            (turn.turned_deg - 20.0).abs() < 1e-9,
+            "turned {} deg, expected 20",
+            turn.turned_deg
+        );
+        assert!(
+            (turn.max_abs_turned_deg - 40.0).abs() < 1e-9,
+            "largest turn {} deg, expected 40",
+            turn.max_abs_turned_deg
+        );
+        assert_eq!(
+            RunMetrics::new(MetricsConfig::default()).formation_turn.turn(),
+            None
+        );
     }
 }

@@ -1847,11 +1847,18 @@ impl<'a> RecordedMetrics<'a> {
         if let Some(sp) = &truth.uav_setpoint_m {
             self.metrics.observe_uav_path_error((uav - na_vec3(sp)).norm());
         }
+        let mut robot12 = [None, None];
         for ((id, pose), t) in self.robot_ids.iter().zip(&self.last_pose).zip(&truth.robots) {
             if let Some([x, y]) = pose {
                 let error = (Vector2::new(*x, *y) - Vector2::new(t.x_m, t.y_m)).norm();
                 self.metrics.observe_robot_pose_error(*id as usize, error);
             }
+            if let Some(slot) = (*id as usize).checked_sub(1).and_then(|i| robot12.get_mut(i)) {
+                *slot = Some(Vector2::new(t.x_m, t.y_m));
+            }
+        }
+        if let [Some(r1), Some(r2)] = robot12 {
+            self.metrics.observe_formation(&r1, &r2);
         }
         Ok(check)
     }

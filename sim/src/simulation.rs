@@ -340,11 +340,21 @@ impl Simulation {
         };
         self.mrl_solvability = metrics.observe_step(out, &truth.position_m);
         metrics.observe_uav_path_error((truth.position_m - quad.setpoint.position_m).norm());
+        let mut robot12 = [None, None];
         for robot in &self.robots {
             let t = self.physics.planar_state(robot.body);
             let e = robot.ekf.pose();
             metrics
                 .observe_robot_pose_error(robot.id as usize, (Vector2::new(e.x, e.y) - t.position_m).norm());
+            if let Some(slot) = (robot.id as usize)
+                .checked_sub(1)
+                .and_then(|i| robot12.get_mut(i))
+            {
+                *slot = Some(t.position_m);
+            }
+        }
+        if let [Some(r1), Some(r2)] = robot12 {
+            metrics.observe_formation(&r1, &r2);
         }
         Ok(())
     }

@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use localization::estimator::{InitialState, VelocityModel};
 use localization::triad::{TriadPolicy, all_triads};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Vector2, Vector3};
 use rand::RngExt;
 use rand_distr::{Distribution, Normal};
 use sim::metrics::{ErrorStats, MetricsConfig, PositionCrlb, RunInfo, RunMetrics};
@@ -761,6 +761,8 @@ fn summary_json_has_the_documented_fields_in_sorted_order() {
     cfg.estimators = vec![EstimatorKind::RangeEkf, EstimatorKind::Pf, EstimatorKind::Ekf];
     let mut res = run(&sc, &truth, cfg, false);
     res.metrics.observe_robot_pose_error(2, 0.03);
+    res.metrics
+        .observe_formation(&Vector2::zeros(), &Vector2::new(1.0, 0.0));
     res.metrics.observe_robot_pose_error(1, 0.04);
     res.metrics.observe_uav_path_error(0.1);
     let summary = res.metrics.summary(&run_info());
@@ -780,9 +782,20 @@ fn summary_json_has_the_documented_fields_in_sorted_order() {
         "triads",
         "robots",
         "uav",
+        "initialised_at_s",
+        "formation_turn",
     ] {
         assert!(v.get(key).is_some(), "missing {key} in {json}");
     }
+    // The triad order is counted only against a DOP-threshold policy's order.
+    assert!(v.get("triad_order").is_none(), "{json}");
+    assert!(v["initialised_at_s"].as_f64().is_some_and(|t| t < 1.0), "{json}");
+    assert!(
+        v["estimators"]["ekf"]["rmse_over_crlb"]
+            .as_f64()
+            .is_some_and(|r| r > 0.0),
+        "{json}"
+    );
     assert_eq!(v["real_time_factor"], 100.0);
     assert_eq!(v["active_estimator"], "ekf");
     let names: Vec<&str> = v["estimators"]

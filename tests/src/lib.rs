@@ -21,6 +21,8 @@ use sim::Simulation;
 use sim::metrics::{EstimatorSummary, Summary, TRACKED_THRESHOLD_M, TriadSwitch};
 use worlds::World;
 
+pub mod claims;
+
 /// The estimators must be initialised this soon after the start (s): the
 /// first fix needs one range from each of three cameras (5-7 Hz, a random
 /// first phase of up to 0.2 s), so it comes within about 0.2 s.
@@ -35,6 +37,8 @@ pub enum HarnessError {
     Sim(sim::SimError),
     /// The world does not run the MRL, so there is no summary.
     NoSummary(String),
+    /// A claims sweep did not load, run or collect.
+    Sweep(String),
 }
 
 impl fmt::Display for HarnessError {
@@ -43,6 +47,7 @@ impl fmt::Display for HarnessError {
             Self::World(e) => write!(f, "{e}"),
             Self::Sim(e) => write!(f, "simulation: {e}"),
             Self::NoSummary(name) => write!(f, "world {name} does not run the MRL: no summary"),
+            Self::Sweep(message) => write!(f, "claims sweep: {message}"),
         }
     }
 }
@@ -203,39 +208,6 @@ pub fn triads_during(switches: &[TriadSwitch], start_s: f64, end_s: f64) -> Vec<
     seq
 }
 
-/// An angle followed continuously over a run (unwrapped), e.g. the formation
-/// heading: how far it has turned from its first value.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct TurnTracker {
-    last_rad: Option<f64>,
-    turned_rad: f64,
-    max_abs_turned_rad: f64,
-}
-
-impl TurnTracker {
-    /// The next sample of the angle (any branch, rad). Successive samples must
-    /// differ by less than half a turn.
-    pub fn observe(&mut self, angle_rad: f64) {
-        if let Some(last) = self.last_rad {
-            let tau = std::f64::consts::TAU;
-            let step = (angle_rad - last + std::f64::consts::PI).rem_euclid(tau) - std::f64::consts::PI;
-            self.turned_rad += step;
-            self.max_abs_turned_rad = self.max_abs_turned_rad.max(self.turned_rad.abs());
-        }
-        self.last_rad = Some(angle_rad);
-    }
-
-    /// Turn from the first sample to the last, rad (signed, may exceed a turn).
-    pub fn turned_rad(&self) -> f64 {
-        self.turned_rad
-    }
-
-    /// Largest |turn| from the first sample at any sample, rad.
-    pub fn max_abs_turned_rad(&self) -> f64 {
-        self.max_abs_turned_rad
-    }
-}
-
 #[cfg(test)]
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
@@ -253,33 +225,6 @@ mod tests {
         assert_eq!(triads_during(&switches, 25.0, 50.0), vec![3, 6, 3]);
         assert_eq!(triads_during(&switches, 3.0, 10.0), vec![6]);
         assert_eq!(triads_during(&switches, 50.0, 75.0), vec![3]);
-    }
-
-    #[test]
-    fn turn_tracker_unwraps_across_pi() {
-        let mut t = TurnTracker::default();
-        for k in 0..=40 {
-            // From 170 deg through 180 to -150 deg (= 210 deg): +40 deg in all.
-            t.observe(
-                (170.0 + k as f64)
-                    .to_radians()
-                    .sin()
-                    .atan2((170.0 + k as f64).to_radians().cos()),
-            );
-        }
-        assert!(
-            (t.turned_rad().to_degrees() - 40.0).abs() < 1e-9,
-            "{}",
-            t.turned_rad().to_degrees()
-        );
-        assert!((t.max_abs_turned_rad().to_degrees() - 40.0).abs() < 1e-9);
-        t.observe((-170.0f64).to_radians());
-        assert!(
-            (t.turned_rad().to_degrees() - 20.0).abs() < 1e-9,
-            "{}",
-            t.turned_rad().to_degrees()
-        );
-        assert!((t.max_abs_turned_rad().to_degrees() - 40.0).abs() < 1e-9);
     }
 
     #[test]

@@ -7,7 +7,7 @@
 
 use std::sync::OnceLock;
 
-use mrl_tests::{Run, TurnTracker, run, run_observed, shipped, summary_json_without_wall_clock};
+use mrl_tests::{Run, run, shipped, summary_json_without_wall_clock};
 
 /// The formation must turn at least this far through the corner (deg).
 const MIN_TURN_DEG: f64 = 60.0;
@@ -16,36 +16,24 @@ const MIN_SOLVABLE_WITH_CONTROL: f64 = 0.95;
 /// Without it, the solvable share is lower by at least this.
 const MIN_SOLVABLE_DROP_WITHOUT_CONTROL: f64 = 0.2;
 
-/// The run with formation control and how far the formation turned: the
-/// direction of robot 1 -> robot 2 (true poses), whose perpendicular is the
-/// formation heading psi_C (Sec. 8.3), followed at every MRL step.
-struct Controlled {
-    run: Run,
-    turn: TurnTracker,
-}
-
-fn controlled() -> &'static Controlled {
-    static RUN: OnceLock<Controlled> = OnceLock::new();
+/// The run with formation control; its summary's `formation_turn` follows the direction of
+/// robot 1 -> robot 2 (true poses), whose perpendicular is the formation heading psi_C
+/// (Sec. 8.3), at every MRL step.
+fn controlled() -> &'static Run {
+    static RUN: OnceLock<Run> = OnceLock::new();
     RUN.get_or_init(|| {
         let world = shipped("corridor_turn.toml").unwrap();
         assert!(
             world.formation_control.enabled,
             "the shipped world runs formation control"
         );
-        let mut turn = TurnTracker::default();
-        let run = run_observed(&world, |sim| {
-            let robots = sim.truth().robots;
-            let v12 = robots[1].position_m - robots[0].position_m;
-            turn.observe(v12.y.atan2(v12.x));
-        })
-        .unwrap();
+        let run = run(&world).unwrap();
         eprintln!(
-            "corridor_turn with formation control (turned {:.1} deg, at most {:.1} deg):\n{}",
-            turn.turned_rad().to_degrees(),
-            turn.max_abs_turned_rad().to_degrees(),
+            "corridor_turn with formation control ({:?}):\n{}",
+            run.summary.formation_turn,
             run.summary.table()
         );
-        Controlled { run, turn }
+        run
     })
 }
 
@@ -65,19 +53,19 @@ fn uncontrolled() -> &'static Run {
 
 #[test]
 fn formation_turns_at_least_60_deg_through_the_corner() {
-    let c = controlled();
-    let turned_deg = c.turn.turned_rad().to_degrees();
+    let turn = controlled().summary.formation_turn.unwrap();
     assert!(
-        turned_deg.abs() >= MIN_TURN_DEG,
-        "formation turned {turned_deg:.1} deg from start to end (largest turn {:.1} deg), \
+        turn.turned_deg.abs() >= MIN_TURN_DEG,
+        "formation turned {:.1} deg from start to end (largest turn {:.1} deg), \
          expected at least {MIN_TURN_DEG} deg",
-        c.turn.max_abs_turned_rad().to_degrees()
+        turn.turned_deg,
+        turn.max_abs_turned_deg
     );
 }
 
 #[test]
 fn formation_control_keeps_the_quadrotor_solvable() {
-    let solvable = controlled().run.summary.solvable_fraction;
+    let solvable = controlled().summary.solvable_fraction;
     assert!(
         solvable >= MIN_SOLVABLE_WITH_CONTROL,
         "solvable fraction with formation control {solvable:.4}, expected at least {MIN_SOLVABLE_WITH_CONTROL}"
@@ -86,7 +74,7 @@ fn formation_control_keeps_the_quadrotor_solvable() {
 
 #[test]
 fn without_formation_control_the_solvable_fraction_drops_by_0_2() {
-    let with = controlled().run.summary.solvable_fraction;
+    let with = controlled().summary.solvable_fraction;
     let without = uncontrolled().summary.solvable_fraction;
     assert!(
         with - without >= MIN_SOLVABLE_DROP_WITHOUT_CONTROL,
@@ -100,7 +88,7 @@ fn without_formation_control_the_solvable_fraction_drops_by_0_2() {
 fn same_seed_gives_identical_summary() {
     // LRF fusion, formation control and the particle filter all in the loop.
     let world = shipped("corridor_turn.toml").unwrap();
-    let first = summary_json_without_wall_clock(&controlled().run.summary).unwrap();
+    let first = summary_json_without_wall_clock(&controlled().summary).unwrap();
     let second = summary_json_without_wall_clock(&run(&world).unwrap().summary).unwrap();
     assert!(
         first == second,

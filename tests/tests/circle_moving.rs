@@ -61,6 +61,9 @@ fn triad_sequence_of_lap_2_equals_that_of_lap_3() {
 ///   3 and 5 (largest error 0.43-0.49 m) and not on seed 4, where the EKF and PF reach 0.52 and
 ///   0.54 m for a moment at 72 s (DOP 2.3). Seed 1 held only once the initial state took in the
 ///   other robots' ranges (its first fix alone was 0.58 m off).
+/// * Over held-out seeds (`tests/tests/claims.rs`, `worlds/sweeps/claims_circle_moving.toml`) the
+///   EKF and the PF stay within 0.5 m on 30 of 50 (set A) and 18-19 of 50 (set B) seeds, the
+///   range EKF on 49 of 50 in both: this test states the world's own seed only.
 #[test]
 fn every_estimator_tracks_the_whole_run() {
     let run = circle_moving();

@@ -29,6 +29,8 @@ fn triad_sequence_passes_f123_f234_f345_in_order() {
     );
 }
 
+/// On the world's seed 91, where its sigma_R was chosen. Over held-out seeds
+/// (`tests/tests/claims.rs`) it holds on 48 of 50 (set A) and 44 of 50 (set B).
 #[test]
 fn ekf_rmse_3d_is_within_0_10_m() {
     let ekf = &linear_five().summary.estimators["ekf"];

@@ -40,7 +40,9 @@ fn every_estimator_tracks_the_whole_run() {
 /// 0.125 m on the world's seed 102. Other seeds (`mrl run worlds/rt_circle.toml --seed N`): 0.156,
 /// 0.147, 0.149, 0.142, 0.131 m for seeds 1-5, so the bound holds on four of five with little
 /// margin: with Eq. (10.7)'s sigma_R the filters pass each fix through, and this is the fixes'
-/// own error from 0.05 m ranges (the thesis' real robots: within 0.25 m).
+/// own error from 0.05 m ranges (the thesis' real robots: within 0.25 m). Over held-out seeds
+/// (`tests/tests/claims.rs`) it holds on 31 of 50 (set A) and 24 of 50 (set B): this test states
+/// the world's own seed only.
 #[test]
 fn ekf_and_pf_rmse_3d_are_at_most_0_15_m() {
     let estimators = &rt_circle().summary.estimators;

@@ -539,3 +539,32 @@ fn a_comparison_of_a_metric_the_world_does_not_write_is_refused_before_any_run()
     assert!(stderr.contains(&expected), "expected {expected:?} in\n{stderr}");
     assert!(!dir.exists(), "a refused sweep wrote {}", dir.display());
 }
+
+#[test]
+fn a_claim_on_a_metric_summary_json_lacks_is_refused_with_its_place() {
+    let dir = scratch("bad-metric");
+    let bad = dir.with_extension("toml");
+    let hover = fixture("../../../worlds/hover.toml").display().to_string();
+    std::fs::write(
+        &bad,
+        format!(
+            "[sweep]\nname = \"m\"\nworld = {hover:?}\nseeds = [1]\n\n[[claim]]\nname = \"x\"\nmetric = \"estimators.ekf.rmse\"\nat_most = 1.0\n"
+        ),
+    )
+    .unwrap();
+    let out = mrl(&[
+        "sweep",
+        bad.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let expected = format!(
+        "{}:8:10: claim[1].metric: summary.json has no numeric field `estimators.ekf.rmse`",
+        bad.display()
+    );
+    assert!(stderr.contains(&expected), "expected {expected:?} in\n{stderr}");
+    assert!(!dir.exists(), "a refused sweep wrote {}", dir.display());
+}

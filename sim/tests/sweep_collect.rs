@@ -825,6 +825,7 @@ fn comparisons_match_hand_computed_paired_statistics_and_verdicts() {
         "expected `|a - b| <= 0.03`",
         "| 1 | 0.01 | 1000 | 2/3 | -0.0300 | 0.0141 | [-0.1571, 0.0971] | 1.000 | not shown (leans a < b) |",
         "| 1 | 0.01 | 1000 | 1/3 | 0.0000 | - | - | 0.000 | not shown (fewer than 2 pairs) |",
+        "| 0 | 0.01 | 250 | 3/3 | -0.0600 | 0.0100 | [-0.0848, -0.0352] | 1.000 | contradicted (\\|a - b\\| > 0.03) |",
     ] {
         assert!(report.contains(needle), "report.md lacks {needle:?}:\n{report}");
     }

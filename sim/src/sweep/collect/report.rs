@@ -191,7 +191,7 @@ fn comparison_section(out: &mut String, plan: &SweepPlan, compare: &ComparisonOu
             p.stats
                 .share_a_less
                 .map_or_else(|| "-".to_owned(), |s| format!("{s:.3}")),
-            compare.verdict_text(p)
+            cell(&compare.verdict_text(p))
         );
     }
     out.push('\n');

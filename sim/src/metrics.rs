@@ -145,7 +145,8 @@ pub struct Axes {
     pub y: f64,
     /// z.
     pub z: f64,
-    /// 3D: `sqrt(x² + y² + z²)` of the per-axis values.
+    /// 3D: for a root mean square, `sqrt(x² + y² + z²)` of the per-axis values; for a
+    /// maximum, the largest 3D norm.
     pub xyz: f64,
 }
 
@@ -185,6 +186,9 @@ impl Axes {
 ///   i.e. the time `t_0` of its first step, once a step at `t >= t_0 +
 ///   lost_after_s` is still in the stretch; `None` if no stretch lasts that
 ///   long. Times are the step times in s (sim clock);
+/// * `max_error_before_lost_m`: largest `|e_x|`, `|e_y|`, `|e_z|` and `|e|` over the
+///   steps with an estimate before the first lost stretch begins (over all of them when the
+///   run is never lost): the errors "in the tracked regions" (Sec. 10.3);
 /// * `nees_mean`: mean over the steps with an estimate of
 ///   `e^T Σ_p^{-1} e` (3 for a consistent estimator); steps whose covariance
 ///   is not positive definite are left out.
@@ -199,6 +203,10 @@ pub struct ErrorStats {
     tracked: u64,
     above_since_ns: Option<i64>,
     lost_at_ns: Option<i64>,
+    /// Maxima over the steps before the current stretch above the threshold.
+    before_stretch: MaxAbs,
+    /// Maxima over the current stretch above the threshold (before the loss).
+    in_stretch: MaxAbs,
     nees_sum: f64,
     nees_count: u64,
 }
@@ -216,6 +224,8 @@ impl ErrorStats {
             tracked: 0,
             above_since_ns: None,
             lost_at_ns: None,
+            before_stretch: MaxAbs::EMPTY,
+            in_stretch: MaxAbs::EMPTY,
             nees_sum: 0.0,
             nees_count: 0,
         }
@@ -250,6 +260,19 @@ impl ErrorStats {
                 self.lost_at_ns = Some(since);
             }
         }
+        // A stretch above the threshold is before the loss once a tracked step ends it; the
+        // stretch that becomes the loss is not.
+        if self.lost_at_ns.is_none()
+            && let Some(e) = error
+        {
+            if tracked {
+                self.before_stretch = self.before_stretch.merged(self.in_stretch);
+                self.in_stretch = MaxAbs::EMPTY;
+                self.before_stretch.observe(&e);
+            } else {
+                self.in_stretch.observe(&e);
+            }
+        }
     }
 
     /// Observed steps.
@@ -265,6 +288,17 @@ impl ErrorStats {
     /// Largest 3D error, m (NaN without an estimate).
     pub fn max_error_m(&self) -> f64 {
         if self.estimated == 0 { f64::NAN } else { self.max_m }
+    }
+
+    /// Largest absolute error per axis and largest 3D error before the first lost stretch, m
+    /// (NaN without an estimate before it).
+    pub fn max_error_before_lost(&self) -> Axes {
+        let m = if self.lost_at_ns.is_some() {
+            self.before_stretch
+        } else {
+            self.before_stretch.merged(self.in_stretch)
+        };
+        m.axes()
     }
 
     /// Tracked steps over observed steps (NaN without steps).
@@ -284,6 +318,51 @@ impl ErrorStats {
     /// Mean NEES.
     pub fn nees_mean(&self) -> Option<f64> {
         (self.nees_count > 0).then(|| self.nees_sum / self.nees_count as f64)
+    }
+}
+
+/// Running maxima of `|e_x|`, `|e_y|`, `|e_z|` and `|e|`; a NaN makes its maximum NaN for good
+/// (as [`ErrorStats::max_error_m`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct MaxAbs {
+    /// x, y, z, 3D.
+    max_m: [f64; 4],
+    /// Whether any error was observed.
+    any: bool,
+}
+
+impl MaxAbs {
+    const EMPTY: Self = Self {
+        max_m: [0.0; 4],
+        any: false,
+    };
+
+    fn observe(&mut self, e: &Vector3<f64>) {
+        let values = [e.x.abs(), e.y.abs(), e.z.abs(), e.norm()];
+        self.merge_values(values);
+        self.any = true;
+    }
+
+    fn merge_values(&mut self, values: [f64; 4]) {
+        for (m, v) in self.max_m.iter_mut().zip(values) {
+            if !m.is_nan() && (v.is_nan() || v > *m) {
+                *m = v;
+            }
+        }
+    }
+
+    fn merged(mut self, other: Self) -> Self {
+        if other.any {
+            self.merge_values(other.max_m);
+            self.any = true;
+        }
+        self
+    }
+
+    /// The maxima as [`Axes`] (NaN when nothing was observed).
+    fn axes(&self) -> Axes {
+        let [x, y, z, xyz] = if self.any { self.max_m } else { [f64::NAN; 4] };
+        Axes { x, y, z, xyz }
     }
 }
 
@@ -655,6 +734,7 @@ impl RunMetrics {
                     EstimatorSummary {
                         rmse_m: s.rmse(),
                         max_error_m: s.max_error_m(),
+                        max_error_before_lost_m: s.max_error_before_lost(),
                         tracked_fraction: s.tracked_fraction(),
                         lost_at_s: s.lost_at_s(),
                         nees_mean: s.nees_mean(),
@@ -717,6 +797,8 @@ pub struct EstimatorSummary {
     pub rmse_m: Axes,
     /// Largest 3D error, m.
     pub max_error_m: f64,
+    /// Largest absolute error per axis and in 3D before the first lost stretch, m.
+    pub max_error_before_lost_m: Axes,
     /// Share of steps with 3D error <= 0.5 m.
     pub tracked_fraction: f64,
     /// Start of the first 2 s stretch above 0.5 m, s.

@@ -910,3 +910,43 @@ fn a_nan_error_makes_the_maximum_nan_and_is_not_tracked() {
     assert!(e.max_error_m().is_nan(), "max {}", e.max_error_m());
     assert_eq!(e.tracked_fraction(), 2.0 / 3.0);
 }
+
+/// The errors "in the tracked regions" (Sec. 10.3): the maxima per axis before the stretch that
+/// becomes the loss, a shorter stretch above the threshold included.
+#[test]
+fn the_maximum_before_the_loss_leaves_out_the_lost_stretch_only() {
+    let ms = 1_000_000;
+    let steps = [
+        (0, None),
+        (500, Some(Vector3::new(0.3, -0.1, 0.0))),
+        (1000, Some(Vector3::new(0.0, -0.6, 0.0))), // above for 1 s: not lost, so before the loss
+        (2000, Some(Vector3::new(0.0, 0.0, 0.2))),
+        (3500, Some(Vector3::new(-0.9, 0.0, 0.0))), // the stretch that becomes the loss at 3.5 s
+        (5500, Some(Vector3::new(0.0, 0.0, 0.7))),
+        (6000, Some(Vector3::new(0.0, 0.0, 0.1))), // after the loss: left out
+    ];
+    let mut e = ErrorStats::new(0.5, 2.0);
+    for (t, err) in steps {
+        e.observe(t * ms, err, None);
+    }
+    assert_eq!(e.lost_at_s(), Some(3.5));
+    let m = e.max_error_before_lost();
+    assert_eq!(
+        (m.x, m.y, m.z, m.xyz),
+        (0.3, 0.6, 0.2, 0.6),
+        "maxima before the loss at 3.5 s"
+    );
+
+    // Never lost: a last stretch above the threshold that is too short to be a loss counts.
+    let mut e = ErrorStats::new(0.5, 2.0);
+    for (t, err) in &steps[..5] {
+        e.observe(t * ms, *err, None);
+    }
+    assert_eq!(e.lost_at_s(), None);
+    let m = e.max_error_before_lost();
+    assert_eq!((m.x, m.xyz), (0.9, 0.9), "never lost: every step counts");
+    assert!(
+        ErrorStats::new(0.5, 2.0).max_error_before_lost().x.is_nan(),
+        "no estimate: NaN"
+    );
+}

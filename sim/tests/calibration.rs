@@ -142,3 +142,35 @@ fn check_of_a_directory_validates_its_world_files_and_skips_cargo_toml() {
         "{stdout}{stderr}"
     );
 }
+
+/// `mrl calibrate --seed S --set KEY=VALUE` calibrates the world as `mrl run` would run it: with
+/// encoder noise switched on the estimate moves off the noise-free one, and the seed chooses
+/// the noise.
+#[test]
+fn mrl_calibrate_takes_a_seed_and_overrides() {
+    let mrl = env!("CARGO_BIN_EXE_mrl");
+    let world = shipped_world_path("umb_calibration.toml");
+    let calibrate = |extra: &[&str]| {
+        let out = std::process::Command::new(mrl)
+            .args(["calibrate", &world.to_string_lossy()])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let text = String::from_utf8_lossy(&out.stdout).into_owned();
+        let e_b = text
+            .lines()
+            .find(|l| l.starts_with("e_b = ["))
+            .unwrap_or_else(|| panic!("no e_b line in\n{text}"))
+            .to_owned();
+        (text, e_b)
+    };
+    let (quiet, quiet_e_b) = calibrate(&[]);
+    assert!(quiet.contains("seed 3, encoder noise off"), "{quiet}");
+    let noise = ["--set", "sensors.encoder.noise=true"];
+    let (noisy, e_b_5) = calibrate(&[&["--seed", "5"][..], &noise[..]].concat());
+    assert!(noisy.contains("seed 5, encoder noise on"), "{noisy}");
+    let (_, e_b_6) = calibrate(&[&["--seed", "6"][..], &noise[..]].concat());
+    assert_ne!(e_b_5, quiet_e_b, "encoder noise on must change the estimate");
+    assert_ne!(e_b_5, e_b_6, "another seed must draw other encoder noise");
+}

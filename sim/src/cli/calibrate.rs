@@ -12,11 +12,19 @@ pub struct CalibrateArgs {
     /// Which robot (1-based id).
     #[arg(long, default_value_t = 1)]
     pub robot: u32,
+    /// Overrides the world's seed (the encoder noise and wheel-contact streams derive from it).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Overrides one key of the world before it is validated (repeatable, as for `mrl run`),
+    /// e.g. `--set sensors.encoder.noise=true`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
 }
 
 /// Runs the eight UMB runs and prints the estimated factors next to the truth.
 pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
-    let world = worlds::World::from_file(&args.world).map_err(bad_input)?;
+    let overrides = super::run::parse_overrides(&args.set)?;
+    let world = super::run::LoadedWorld::load(&args.world, overrides, args.seed, None)?.world;
     let spec = world.robot(args.robot).ok_or_else(|| {
         bad_input(anyhow::anyhow!(
             "{}: no robot with id {}",
@@ -27,8 +35,12 @@ pub fn run(args: &CalibrateArgs) -> Result<(), CliError> {
     let result = crate::calibration::calibrate(&world, args.robot).map_err(failed)?;
     let c = &result.calibration.correction;
     println!(
-        "UMB calibration of robot {} ({} runs, {} m squares)",
-        args.robot, 8, result.measurements.side_m
+        "UMB calibration of robot {} ({} runs, {} m squares, seed {}, encoder noise {})",
+        args.robot,
+        8,
+        result.measurements.side_m,
+        world.settings.seed,
+        if world.sensors.encoder.noise { "on" } else { "off" }
     );
     println!("wheel  c_umb (est)  c_umb (true)  error     E_b (est)  E_b (true)  error");
     for i in 0..3 {

@@ -45,8 +45,9 @@ pub struct SweepPlan {
     /// What the sweep must show.
     #[serde(default)]
     pub claims: Vec<Claim>,
-    /// Paired comparisons the sweep must show.
-    #[serde(default)]
+    /// Paired comparisons the sweep must show (left out of the JSON when there are none, so a
+    /// plan without them reads as before they existed).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub compares: Vec<Compare>,
 }
 
@@ -499,6 +500,15 @@ mod tests {
         assert_eq!(AxisType::of(&axis(json!(["a"]))), AxisType::Str);
         assert_eq!(AxisType::of(&axis(json!(["a", 1]))), AxisType::JsonText);
         assert_eq!(AxisType::of(&axis(json!([[1, 2]]))), AxisType::JsonText);
+    }
+
+    #[test]
+    fn a_plan_without_comparisons_writes_no_compares_key() {
+        let p = plan(json!([{"key":"a","values":[1,2]}]), json!([7]), 2);
+        let text = serde_json::to_string(&p).unwrap();
+        assert!(!text.contains("compares"), "{text}");
+        let back: SweepPlan = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, p);
     }
 
     #[test]

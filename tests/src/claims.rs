@@ -39,6 +39,8 @@ pub struct Edit {
     pub first_seeds: Option<usize>,
     /// Simulate this long instead of the world's duration (s).
     pub duration_s: Option<f64>,
+    /// Run only the first this many values of each axis (e.g. the fitted sigma_R column).
+    pub first_axis_values: Option<usize>,
 }
 
 /// Runs the shipped claims sweep `file_name` (in `worlds/sweeps/`) with `edit` applied, in a
@@ -49,6 +51,12 @@ pub fn run_claims(file_name: &str, edit: &Edit) -> Result<ClaimsRun, HarnessErro
     let mut sweep = load_sweep(&path).map_err(|e| HarnessError::Sweep(format!("{shown}: {e:#}")))?;
     if let Some(n) = edit.first_seeds {
         sweep.seeds.truncate(n);
+    }
+    if let Some(n) = edit.first_axis_values {
+        for axis in &mut sweep.axes {
+            axis.values.truncate(n);
+            axis.overrides.truncate(n);
+        }
     }
     if let Some(duration_s) = edit.duration_s {
         let value = format!("{duration_s:?}");

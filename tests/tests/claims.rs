@@ -9,11 +9,12 @@
 //! asserted to come out against it; the README gives both seed sets' numbers (set B,
 //! 20001-..., was run with `mrl sweep` on the same files with `first = 20001`).
 //!
-//! To keep within CI's time, corridor_turn runs the first 20 seeds of its set A, rt_square the
-//! first 10 (1200 s each), and rt_square_lrf the first 10 for 300 s instead of 30 minutes (its
-//! RMSE and tracking claims are over a stationary process once the LRF bounds the robots'
-//! drift; "never lost in 30 minutes" itself is measured by the full sweep only). The other
-//! worlds run their whole sweep files.
+//! To keep within CI's time, linear_five and circle_moving run only their fitted sigma_R column
+//! (the Eq. 10.7 column is measured by the full sweeps), corridor_turn the first 20 seeds of its
+//! set A, rt_square the first 10 (1200 s each), and rt_square_lrf the first 10 for 300 s instead
+//! of 30 minutes (its RMSE and tracking claims are over a stationary process once the LRF bounds
+//! the robots' drift; "never lost in 30 minutes" itself is measured by the full sweep only).
+//! rt_circle runs its whole sweep file.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::sync::OnceLock;
@@ -26,14 +27,22 @@ fn sweep(cell: &'static OnceLock<ClaimsRun>, file_name: &str, edit: Edit) -> &'s
     cell.get_or_init(|| run_claims(file_name, &edit).unwrap_or_else(|e| panic!("{file_name}: {e}")))
 }
 
+/// The fitted sigma_R column only.
+fn fitted_sigma_r() -> Edit {
+    Edit {
+        first_axis_values: Some(1),
+        ..Edit::default()
+    }
+}
+
 fn linear_five() -> &'static ClaimsRun {
     static RUN: OnceLock<ClaimsRun> = OnceLock::new();
-    sweep(&RUN, "claims_linear_five.toml", Edit::default())
+    sweep(&RUN, "claims_linear_five.toml", fitted_sigma_r())
 }
 
 fn circle_moving() -> &'static ClaimsRun {
     static RUN: OnceLock<ClaimsRun> = OnceLock::new();
-    sweep(&RUN, "claims_circle_moving.toml", Edit::default())
+    sweep(&RUN, "claims_circle_moving.toml", fitted_sigma_r())
 }
 
 fn corridor_turn() -> &'static ClaimsRun {
@@ -64,46 +73,41 @@ fn rt_square_lrf_300_s() -> &'static ClaimsRun {
     let edit = Edit {
         first_seeds: Some(10),
         duration_s: Some(300.0),
+        ..Edit::default()
     };
     sweep(&RUN, "claims_rt_square_lrf.toml", edit)
 }
 
-/// Sec. 9.1, Fig. 9.4; both columns (sigma_R 0.002 fitted, 0.05 of Eq. 10.7).
+/// Sec. 9.1, Fig. 9.4 (sigma_R 0.002; also 50/50 at Eq. 10.7's 0.05).
 #[test]
 fn linear_five_triads_pass_f123_f234_f345_in_order_on_every_seed() {
     check_claims(
         linear_five(),
-        &[("triads pass f123, f234, f345 in order", &[Holds, Holds])],
+        &[("triads pass f123, f234, f345 in order", &[Holds])],
     );
 }
 
 /// On one seed of 50 the MRL starts (after its 1 s wait for robot 5, out of camera range)
-/// on f124 for one 10 ms step before f123.
+/// on f124 for one 10 ms step before f123 (the same at sigma_R 0.05).
 #[test]
 fn linear_five_chooses_no_other_triad_on_49_of_50_seeds() {
     check_claims(
         linear_five(),
-        &[(
-            "no triad besides f123, f234, f345",
-            &[Expected::measured(49, 50), Expected::measured(49, 50)],
-        )],
+        &[("no triad besides f123, f234, f345", &[Expected::measured(49, 50)])],
     );
 }
 
-/// Fig. 9.5: with the fitted sigma_R on 48 of 50 seeds; with Eq. 10.7's on none (the filter
-/// passes the fixes through, 0.19 m).
+/// Fig. 9.5: with the fitted sigma_R on 48 of these 50 seeds (on set B 44 of 50, which does
+/// not reach 90 %); with Eq. 10.7's on none (the filter passes the fixes through, 0.196 m).
 #[test]
-fn linear_five_ekf_rmse_is_within_0_10_m_with_the_fitted_sigma_r_only() {
-    check_claims(
-        linear_five(),
-        &[("EKF 3D RMSE <= 0.10 m", &[Holds, Expected::measured(0, 50)])],
-    );
+fn linear_five_ekf_rmse_is_within_0_10_m_on_set_a() {
+    check_claims(linear_five(), &[("EKF 3D RMSE <= 0.10 m", &[Holds])]);
 }
 
 /// Sec. 9.2, Fig. 9.9: "the formation selected is repeated each time the UAV makes a turn":
 /// three full cycles on 48 of 50 seeds at the fitted sigma_R (on two, f123 is skipped in the
-/// third lap) and on all 50 at Eq. 10.7's; with no other choice in between on 38 and 39 (the
-/// others switch back and forth for a step or two at a sector boundary, or skip f123).
+/// third lap); with no other choice in between on 38 (the others switch back and forth for a
+/// step or two at a sector boundary, or skip f123).
 #[test]
 fn circle_moving_triads_cycle_once_a_lap_on_most_seeds() {
     check_claims(
@@ -111,33 +115,24 @@ fn circle_moving_triads_cycle_once_a_lap_on_most_seeds() {
         &[
             (
                 "triads cycle through f134, f145, f125, f123 once a lap, three laps",
-                &[Expected::measured(48, 50), Holds],
+                &[Expected::measured(48, 50)],
             ),
-            (
-                "no triad out of the cyclic order",
-                &[Expected::measured(38, 50), Expected::measured(39, 50)],
-            ),
+            ("no triad out of the cyclic order", &[Expected::measured(38, 50)]),
         ],
     );
 }
 
 /// Issue 5's claim, every estimator within 0.5 m after initialisation: the fix-level filters
-/// exceed it on 40 % of the seeds at the fitted sigma_R and on 90 % at Eq. 10.7's.
+/// exceed it on 20 of these 50 seeds (set B: 31-32 of 50; with Eq. 10.7's sigma_R 45-50).
 #[test]
 fn circle_moving_tracking_within_0_5_m_holds_for_the_range_ekf_only() {
     check_claims(
         circle_moving(),
         &[
-            ("initialised within 1 s", &[Holds, Holds]),
-            (
-                "EKF within 0.5 m all run",
-                &[Expected::measured(30, 50), Expected::measured(5, 50)],
-            ),
-            (
-                "PF within 0.5 m all run",
-                &[Expected::measured(30, 50), Expected::measured(4, 50)],
-            ),
-            ("range EKF within 0.5 m all run", &[Holds, Holds]),
+            ("initialised within 1 s", &[Holds]),
+            ("EKF within 0.5 m all run", &[Expected::measured(30, 50)]),
+            ("PF within 0.5 m all run", &[Expected::measured(30, 50)]),
+            ("range EKF within 0.5 m all run", &[Holds]),
         ],
     );
 }

@@ -11,7 +11,7 @@ use crate::physics::{Physics, PlanarState};
 use crate::rng::{self, SimRng};
 use crate::robot::RobotRig;
 use crate::scheduler::Periodic;
-use crate::sensors::{Camera, CameraEvent, LaserScan, Lrf, wall_faces};
+use crate::sensors::{Camera, CameraEvent, LaserScan, Lrf, SystematicErrors, wall_faces};
 
 /// Counters of one robot's LRF localisation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -79,7 +79,12 @@ impl Perception {
         };
         let camera = if world.sensors.camera.enabled && world.quadrotor.is_some() {
             let mut rng = rng::stream(seed, rng::ids::CAMERA + index as u64);
-            let camera = Camera::new(&world.sensors.camera, robot_id, 0, &mut rng)?;
+            let systematic = SystematicErrors::draw(
+                &world.sensors.camera,
+                &mut rng::stream(seed, rng::ids::CAMERA_BIAS + index as u64),
+            );
+            let camera =
+                Camera::new(&world.sensors.camera, robot_id, 0, &mut rng)?.with_systematic_errors(systematic);
             Some((camera, rng))
         } else {
             None

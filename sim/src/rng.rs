@@ -24,6 +24,8 @@ pub mod ids {
     /// Wheel-floor contact (effective rolling radius wander, `[robot.wheel_contact]`) of
     /// robot `i`: `WHEEL_CONTACT + i`.
     pub const WHEEL_CONTACT: u64 = 0x0500;
+    /// Constant camera errors of robot `i` (`[sensors.camera]` bias terms): `CAMERA_BIAS + i`.
+    pub const CAMERA_BIAS: u64 = 0x0600;
 }
 
 /// The generator of stream `id` of the world seeded with `seed`.

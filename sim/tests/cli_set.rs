@@ -3,22 +3,14 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
 
 use serde_json::Value;
 
-fn mrl(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mrl"))
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .expect("mrl runs")
-}
+mod cli_support;
+use cli_support::mrl;
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("mrl-cli-set-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
+    cli_support::scratch("cli-set", name)
 }
 
 fn hover() -> String {

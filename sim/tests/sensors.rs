@@ -6,7 +6,7 @@ use rapier3d::prelude::{ColliderBuilder, RigidBodyBuilder, RigidBodyHandle, Vect
 use robots::scan_match::{ScanMatchConfig, ScanMatcher};
 use sim::physics::{ChassisShape, Physics, PlanarState};
 use sim::rng::{self, SimRng};
-use sim::sensors::{Camera, CameraEvent, CameraOutcome, LaserScan, Lrf, wall_faces};
+use sim::sensors::{Camera, CameraEvent, CameraOutcome, LaserScan, Lrf, SystematicErrors, wall_faces};
 use worlds::{CameraSensor, LrfSensor, World};
 
 const DT_S: f64 = 0.002;
@@ -472,8 +472,29 @@ fn run_camera(
     seed: u64,
     count: usize,
 ) -> Vec<CameraEvent> {
+    run_camera_with(
+        physics,
+        (robot, quad),
+        config,
+        seed,
+        count,
+        SystematicErrors::default(),
+    )
+}
+
+/// [`run_camera`] with the camera's constant errors set to `systematic`.
+fn run_camera_with(
+    physics: &Physics,
+    (robot, quad): (RigidBodyHandle, RigidBodyHandle),
+    config: &CameraSensor,
+    seed: u64,
+    count: usize,
+    systematic: SystematicErrors,
+) -> Vec<CameraEvent> {
     let mut rng: SimRng = rng::stream(seed, rng::ids::CAMERA);
-    let mut camera = Camera::new(config, 1, 0, &mut rng).unwrap();
+    let mut camera = Camera::new(config, 1, 0, &mut rng)
+        .unwrap()
+        .with_systematic_errors(systematic);
     let state = physics.planar_state(robot);
     let mut events = Vec::with_capacity(count);
     let mut now_ns = 0;
@@ -507,6 +528,71 @@ fn camera_reads_a_tag_straight_above_at_its_range() {
         "sample sigma {sigma} m, configured {} m",
         config.range_sigma_m
     );
+}
+
+#[test]
+fn camera_systematic_errors_shift_every_reading_by_the_drawn_bias_scale_and_geometry() {
+    // Lens at 0.15 m, quadrotor centre at 1.65 m, the tag 0.05 m below it in the body frame
+    // (the quadrotor starts level): the true lens-to-tag range is 1.45 m. With a lens height
+    // error h, scale s and bias b the camera reads (1 + s)(1.45 - h) + b on average.
+    let (mut physics, robot, quad) = open_floor(Vector3::new(0.0, 0.0, 1.65));
+    ready(&mut physics);
+    let config = CameraSensor {
+        range_sigma_m: 0.002,
+        range_bias_sigma_m: 0.03,
+        range_scale_sigma: 0.02,
+        height_bias_sigma_m: 0.02,
+        tag_offset_m: [0.0, 0.0, -0.05],
+        ..CameraSensor::default()
+    };
+    let systematic = SystematicErrors::draw(&config, &mut rng::stream(9, rng::ids::CAMERA_BIAS));
+    assert!(systematic.bias_m != 0.0 && systematic.scale != 0.0 && systematic.height_error_m != 0.0);
+    let events = run_camera_with(&physics, (robot, quad), &config, 9, 500, systematic);
+    let true_range_m = 1.45 - systematic.height_error_m;
+    for e in &events {
+        assert!(
+            (e.true_range_m - true_range_m).abs() < 1e-6,
+            "true range {} m, expected {true_range_m} m (tag offset and lens height)",
+            e.true_range_m
+        );
+    }
+    let ranges: Vec<f64> = events.iter().map(|e| e.range_m().unwrap()).collect();
+    let (mean, _) = sample_mean_sigma(&ranges);
+    let expected = (1.0 + systematic.scale) * true_range_m + systematic.bias_m;
+    println!("{systematic:?}: mean {mean} m, expected {expected} m");
+    assert!(
+        (mean - expected).abs() < 0.0005,
+        "mean {mean} m, expected {expected} m"
+    );
+}
+
+#[test]
+fn camera_systematic_errors_are_exactly_zero_when_off_and_independent_of_the_noise_stream() {
+    let off = SystematicErrors::draw(
+        &CameraSensor::default(),
+        &mut rng::stream(3, rng::ids::CAMERA_BIAS),
+    );
+    assert_eq!(off, SystematicErrors::default());
+    // The same range-noise stream gives the same noise with and without the terms: the readings
+    // differ by exactly the bias.
+    let (mut physics, robot, quad) = open_floor(Vector3::new(0.0, 0.0, 1.65));
+    ready(&mut physics);
+    let biased = CameraSensor {
+        range_bias_sigma_m: 0.05,
+        ..CameraSensor::default()
+    };
+    let systematic = SystematicErrors::draw(&biased, &mut rng::stream(3, rng::ids::CAMERA_BIAS));
+    let plain = run_camera(&physics, robot, quad, &CameraSensor::default(), 3, 50);
+    let shifted = run_camera_with(&physics, (robot, quad), &biased, 3, 50, systematic);
+    for (i, (e, p)) in shifted.iter().zip(&plain).enumerate() {
+        let d = e.range_m().unwrap() - p.range_m().unwrap();
+        assert!(
+            (d - systematic.bias_m).abs() < 1e-12,
+            "reading {i}: differs by {d} m, bias {} m",
+            systematic.bias_m
+        );
+        assert_eq!(e.t_ns, p.t_ns);
+    }
 }
 
 #[test]

@@ -22,19 +22,12 @@ fn fixture(name: &str) -> PathBuf {
         .join(name)
 }
 
+mod cli_support;
+use cli_support::mrl;
+
 /// A fresh folder for one test's sweep.
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("mrl-sweep-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
-
-fn mrl(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mrl"))
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .expect("mrl runs")
+    cli_support::scratch("sweep-test", name)
 }
 
 fn text(o: &Output) -> String {
@@ -338,21 +331,24 @@ fn failing_runs_and_claims_are_recorded_reported_and_fail_the_sweep() {
     );
 }
 
-#[test]
-fn a_bad_sweep_file_is_refused_before_any_run() {
-    let dir = scratch("refused");
+/// A fixture's text with its world path made absolute, so the copy can live in the scratch
+/// folder.
+fn fixture_text_with_absolute_world(name: &str) -> String {
+    std::fs::read_to_string(fixture(name)).unwrap().replace(
+        "world = \"../../../worlds/hover.toml\"",
+        &format!(
+            "world = {:?}",
+            fixture("../../../worlds/hover.toml").display().to_string()
+        ),
+    )
+}
+
+/// Writes `sweep_text` as the sweep file `<scratch name>.toml`, runs it, and checks that it is refused
+/// (exit 2) with `expected(file)` on stderr and no output folder.
+fn assert_refused_before_any_run(name: &str, sweep_text: &str, expected: impl Fn(&Path) -> String) {
+    let dir = scratch(name);
     let bad = dir.with_extension("toml");
-    let text_of = std::fs::read_to_string(fixture("small_sweep.toml"))
-        .unwrap()
-        .replace(
-            "world = \"../../../worlds/hover.toml\"",
-            &format!(
-                "world = {:?}",
-                fixture("../../../worlds/hover.toml").display().to_string()
-            ),
-        )
-        .replace("values = [200, 400]", "values = [200, \"many\"]");
-    std::fs::write(&bad, text_of).unwrap();
+    std::fs::write(&bad, sweep_text).unwrap();
     let out = mrl(&[
         "sweep",
         bad.to_str().unwrap(),
@@ -362,14 +358,21 @@ fn a_bad_sweep_file_is_refused_before_any_run() {
     ]);
     assert_eq!(out.status.code(), Some(2), "{}", text(&out));
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        stderr.contains(&format!(
+    let expected = expected(&bad);
+    assert!(stderr.contains(&expected), "expected {expected:?} in\n{stderr}");
+    assert!(!dir.exists(), "a refused sweep wrote {}", dir.display());
+}
+
+#[test]
+fn a_bad_sweep_file_is_refused_before_any_run() {
+    let text = fixture_text_with_absolute_world("small_sweep.toml")
+        .replace("values = [200, 400]", "values = [200, \"many\"]");
+    assert_refused_before_any_run("refused", &text, |bad| {
+        format!(
             "{}:14:16 (axis[2].values[2]): localization.particles: ",
             bad.display()
-        )),
-        "{stderr}"
-    );
-    assert!(!dir.exists(), "a refused sweep wrote {}", dir.display());
+        )
+    });
 }
 
 #[test]
@@ -507,64 +510,28 @@ fn comparisons_are_tested_reported_and_a_failed_one_fails_the_sweep() {
 
 #[test]
 fn a_comparison_of_a_metric_the_world_does_not_write_is_refused_before_any_run() {
-    let dir = scratch("compare-refused");
-    let bad = dir.with_extension("toml");
-    let text_of = std::fs::read_to_string(fixture("compare_sweep.toml"))
-        .unwrap()
-        .replace(
-            "world = \"../../../worlds/hover.toml\"",
-            &format!(
-                "world = {:?}",
-                fixture("../../../worlds/hover.toml").display().to_string()
-            ),
-        )
-        .replace(
-            "b = \"fixes\"\nexpect = \"a > b\"",
-            "b = \"fixes_done\"\nexpect = \"a > b\"",
-        );
-    std::fs::write(&bad, text_of).unwrap();
-    let out = mrl(&[
-        "sweep",
-        bad.to_str().unwrap(),
-        "--out",
-        dir.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    let expected = format!(
-        "{}:21:5: compare[2].b: summary.json has no numeric field `fixes_done`",
-        bad.display()
+    let text = fixture_text_with_absolute_world("compare_sweep.toml").replace(
+        "b = \"fixes\"\nexpect = \"a > b\"",
+        "b = \"fixes_done\"\nexpect = \"a > b\"",
     );
-    assert!(stderr.contains(&expected), "expected {expected:?} in\n{stderr}");
-    assert!(!dir.exists(), "a refused sweep wrote {}", dir.display());
+    assert_refused_before_any_run("compare-refused", &text, |bad| {
+        format!(
+            "{}:21:5: compare[2].b: summary.json has no numeric field `fixes_done`",
+            bad.display()
+        )
+    });
 }
 
 #[test]
 fn a_claim_on_a_metric_summary_json_lacks_is_refused_with_its_place() {
-    let dir = scratch("bad-metric");
-    let bad = dir.with_extension("toml");
     let hover = fixture("../../../worlds/hover.toml").display().to_string();
-    std::fs::write(
-        &bad,
-        format!(
-            "[sweep]\nname = \"m\"\nworld = {hover:?}\nseeds = [1]\n\n[[claim]]\nname = \"x\"\nmetric = \"estimators.ekf.rmse\"\nat_most = 1.0\n"
-        ),
-    )
-    .unwrap();
-    let out = mrl(&[
-        "sweep",
-        bad.to_str().unwrap(),
-        "--out",
-        dir.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    let expected = format!(
-        "{}:8:10: claim[1].metric: summary.json has no numeric field `estimators.ekf.rmse`",
-        bad.display()
+    let text = format!(
+        "[sweep]\nname = \"m\"\nworld = {hover:?}\nseeds = [1]\n\n[[claim]]\nname = \"x\"\nmetric = \"estimators.ekf.rmse\"\nat_most = 1.0\n"
     );
-    assert!(stderr.contains(&expected), "expected {expected:?} in\n{stderr}");
-    assert!(!dir.exists(), "a refused sweep wrote {}", dir.display());
+    assert_refused_before_any_run("bad-metric", &text, |bad| {
+        format!(
+            "{}:8:10: claim[1].metric: summary.json has no numeric field `estimators.ekf.rmse`",
+            bad.display()
+        )
+    });
 }

@@ -37,9 +37,11 @@ fn triad_sequence_of_lap_2_equals_that_of_lap_3() {
 }
 
 /// Issue 5's claim: every estimator's 3D error stays within 0.5 m after initialisation. It
-/// holds with the world's `sigma_R = 0.015`, the value at which the EKF's mean NEES matches its
-/// 3 degrees of freedom (the world header gives the sweep: max errors 0.473 / 0.472 / 0.471 m,
-/// NEES 3.06 / 3.03 / 3.16 for EKF / PF / range EKF, seed 92). With the thesis' Ch. 10 value
+/// holds on this seed (92) with the world's `sigma_R = 0.0125`, the value at which the EKF's mean
+/// NEES over the fitting seeds 1-20 is closest to its 3 degrees of freedom (the world header
+/// gives the sweep): max errors 0.460 / 0.459 / 0.442 m, NEES 3.50 / 3.51 / 3.60 for EKF / PF /
+/// range EKF. Over held-out seeds it holds for the fix-level filters on 31-33 of 50 only
+/// (tests/tests/claims.rs). With the thesis' Ch. 10 value
 /// 0.05 the filters are under-confident (NEES 1.28) and follow every fix, and the largest
 /// errors are 0.58 m (EKF, PF) and 0.62 m (range EKF). Why the fixes are that noisy (measured
 /// with seed 92, 2341 ranges, 462 fixes, every MRL step's ranges, stations and truth):

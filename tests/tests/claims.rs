@@ -117,21 +117,21 @@ fn circle_moving_triads_cycle_once_a_lap_on_most_seeds() {
                 "triads cycle through f134, f145, f125, f123 once a lap, three laps",
                 &[Expected::measured(48, 50)],
             ),
-            ("no triad out of the cyclic order", &[Expected::measured(38, 50)]),
+            ("no triad out of the cyclic order", &[Expected::measured(41, 50)]),
         ],
     );
 }
 
 /// Issue 5's claim, every estimator within 0.5 m after initialisation: the fix-level filters
-/// exceed it on 20 of these 50 seeds (set B: 31-32 of 50; with Eq. 10.7's sigma_R 45-50).
+/// exceed it on 17-19 of these 50 seeds (set B: 28-29 of 50; with Eq. 10.7's sigma_R 45-50).
 #[test]
 fn circle_moving_tracking_within_0_5_m_holds_for_the_range_ekf_only() {
     check_claims(
         circle_moving(),
         &[
             ("initialised within 1 s", &[Holds]),
-            ("EKF within 0.5 m all run", &[Expected::measured(30, 50)]),
-            ("PF within 0.5 m all run", &[Expected::measured(30, 50)]),
+            ("EKF within 0.5 m all run", &[Expected::measured(31, 50)]),
+            ("PF within 0.5 m all run", &[Expected::measured(33, 50)]),
             ("range EKF within 0.5 m all run", &[Holds]),
         ],
     );

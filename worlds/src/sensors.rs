@@ -180,6 +180,30 @@ pub struct CameraSensor {
     pub dropout_probability: f64,
     /// Height of the camera lens above the floor \[m\] (chosen: 0.15, on top of the chassis).
     pub mount_height_m: f64,
+    /// Standard deviation of each camera's constant range bias, drawn once per run \[m\].
+    /// Default 0 (off). One of the error sources of the thesis' real cameras that the thesis
+    /// does not quantify (a tag-size or focal-length calibration error).
+    pub range_bias_sigma_m: f64,
+    /// Standard deviation of each camera's constant range scale error `s` (the camera reads
+    /// `(1 + s) l`), drawn once per run. Default 0 (off).
+    pub range_scale_sigma: f64,
+    /// Standard deviation of each lens' height error about `mount_height_m`, drawn once per run
+    /// \[m\]: the lens is there, while the localisation places the station at `mount_height_m`.
+    /// Default 0 (off).
+    pub height_bias_sigma_m: f64,
+    /// The tag's centre in the quadrotor's body frame \[m\]: the cameras range to it, while the
+    /// localisation error is scored at the body's centre. Default `[0, 0, 0]`.
+    pub tag_offset_m: [f64; 3],
+}
+
+impl CameraSensor {
+    /// Whether any systematic error term (bias, scale, height error, tag offset) is on.
+    pub fn has_systematic_errors(&self) -> bool {
+        self.range_bias_sigma_m > 0.0
+            || self.range_scale_sigma > 0.0
+            || self.height_bias_sigma_m > 0.0
+            || self.tag_offset_m.iter().any(|&c| c != 0.0)
+    }
 }
 
 impl Default for CameraSensor {
@@ -194,6 +218,10 @@ impl Default for CameraSensor {
             rate_max_hz: 7.0,
             dropout_probability: 0.0,
             mount_height_m: 0.15,
+            range_bias_sigma_m: 0.0,
+            range_scale_sigma: 0.0,
+            height_bias_sigma_m: 0.0,
+            tag_offset_m: [0.0; 3],
         }
     }
 }
@@ -274,6 +302,19 @@ impl Sensors {
                 ),
             ));
         }
-        check::positive(&p.key("mount_height_m"), cam.mount_height_m)
+        check::positive(&p.key("mount_height_m"), cam.mount_height_m)?;
+        check::in_closed(&p.key("range_bias_sigma_m"), cam.range_bias_sigma_m, 0.0, 1.0)?;
+        check::in_closed(&p.key("range_scale_sigma"), cam.range_scale_sigma, 0.0, 0.2)?;
+        check::in_closed(
+            &p.key("height_bias_sigma_m"),
+            cam.height_bias_sigma_m,
+            0.0,
+            0.25 * cam.mount_height_m,
+        )?;
+        let tag = p.key("tag_offset_m");
+        cam.tag_offset_m
+            .iter()
+            .enumerate()
+            .try_for_each(|(i, &c)| check::in_closed(&tag.index(i), c, -1.0, 1.0))
     }
 }

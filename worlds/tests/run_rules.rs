@@ -324,3 +324,41 @@ fn a_camera_sigma_beyond_what_the_solvability_maps_take_is_refused() {
     );
     accepted(&format!("{BASE}\n[sensors.camera]\nrange_sigma_m = 0.5\n"));
 }
+
+#[test]
+fn camera_systematic_error_terms_are_off_by_default_and_bounded() {
+    let w = accepted(BASE);
+    assert!(
+        !w.sensors.camera.has_systematic_errors(),
+        "{:?}",
+        w.sensors.camera
+    );
+    let on = accepted(&format!(
+        "{BASE}\n[sensors.camera]\nrange_bias_sigma_m = 0.02\nrange_scale_sigma = 0.01\n\
+         height_bias_sigma_m = 0.01\ntag_offset_m = [0.0, 0.0, -0.05]\n"
+    ));
+    assert!(on.sensors.camera.has_systematic_errors());
+    assert_eq!(on.sensors.camera.tag_offset_m, [0.0, 0.0, -0.05]);
+    refused(
+        &format!("{BASE}\n[sensors.camera]\nrange_bias_sigma_m = -0.01\n"),
+        "range_bias_sigma_m",
+        "sensors.camera.range_bias_sigma_m",
+    );
+    refused(
+        &format!("{BASE}\n[sensors.camera]\nrange_scale_sigma = 0.5\n"),
+        "range_scale_sigma",
+        "sensors.camera.range_scale_sigma",
+    );
+    // A lens height error of more than a quarter of the mount height could put the lens
+    // under the floor within four sigmas.
+    refused(
+        &format!("{BASE}\n[sensors.camera]\nheight_bias_sigma_m = 0.05\n"),
+        "height_bias_sigma_m",
+        "sensors.camera.height_bias_sigma_m",
+    );
+    refused(
+        &format!("{BASE}\n[sensors.camera]\ntag_offset_m = [0.0, 1e308, 0.0]\n"),
+        "tag_offset_m",
+        "sensors.camera.tag_offset_m[2]",
+    );
+}

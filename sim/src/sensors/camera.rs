@@ -9,7 +9,7 @@ use rapier3d::prelude::{Collider, ColliderHandle, QueryFilter, Ray, RigidBodyHan
 use worlds::CameraSensor;
 
 use crate::SimError;
-use crate::physics::{Physics, PlanarState, to_na, to_rapier};
+use crate::physics::{Physics, PlanarState, to_na, to_na_quat, to_rapier};
 
 /// Nanoseconds per second.
 const NS_PER_S: f64 = 1e9;
@@ -71,6 +71,42 @@ impl CameraEvent {
     }
 }
 
+/// A camera's constant errors, drawn once per run (`[sensors.camera]` `range_bias_sigma_m`,
+/// `range_scale_sigma`, `height_bias_sigma_m`, `tag_offset_m`; all zero by default).
+///
+/// The thesis attributes its larger z errors (Sec. 10.2) to nothing specific; its real robots'
+/// cameras had calibration, mounting and tag-placement errors that it does not quantify. These
+/// terms let a world add them: the camera reads `(1 + scale) l_true + bias_m + noise`, where
+/// `l_true` runs from the lens, `height_error_m` above where the localisation places the
+/// station, to the tag, `tag_offset_m` from the quadrotor's centre in its body frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SystematicErrors {
+    /// Constant range bias (m).
+    pub bias_m: f64,
+    /// Constant range scale error (dimensionless).
+    pub scale: f64,
+    /// Lens height above `mount_height_m` (m).
+    pub height_error_m: f64,
+    /// Tag centre in the quadrotor's body frame (m).
+    pub tag_offset_m: Vector3<f64>,
+}
+
+impl SystematicErrors {
+    /// Draws one camera's errors from `rng` (its own stream, `rng::ids::CAMERA_BIAS + index`, so
+    /// turning them on leaves the range noise's draws as they were). Three normals are drawn
+    /// whatever the sigmas, and a zero sigma gives an exact zero.
+    pub fn draw<R: Rng + ?Sized>(config: &CameraSensor, rng: &mut R) -> Self {
+        let mut normal = || -> f64 { rng.sample(StandardNormal) };
+        let [x, y, z] = config.tag_offset_m;
+        Self {
+            bias_m: config.range_bias_sigma_m * normal(),
+            scale: config.range_scale_sigma * normal(),
+            height_error_m: config.height_bias_sigma_m * normal(),
+            tag_offset_m: Vector3::new(x, y, z),
+        }
+    }
+}
+
 /// A robot's upward camera and its measurement clock.
 ///
 /// The lens is on the robot's vertical axis at `mount_height_m`, looking along world +z (the
@@ -94,6 +130,7 @@ pub struct Camera {
     sigma_growth_per_m: f64,
     dropout_probability: f64,
     mount_height_m: f64,
+    systematic: SystematicErrors,
     period_min_ns: i64,
     period_max_ns: i64,
     next_due_ns: i64,
@@ -167,10 +204,22 @@ impl Camera {
             sigma_growth_per_m: config.sigma_growth_per_m,
             dropout_probability: config.dropout_probability,
             mount_height_m: config.mount_height_m,
+            systematic: SystematicErrors::default(),
             period_min_ns,
             period_max_ns,
             next_due_ns: start_ns + rng.random_range(0..=period_max_ns),
         })
+    }
+
+    /// The camera with these constant errors (see [`SystematicErrors`]).
+    pub fn with_systematic_errors(mut self, systematic: SystematicErrors) -> Self {
+        self.systematic = systematic;
+        self
+    }
+
+    /// The camera's constant errors.
+    pub fn systematic_errors(&self) -> &SystematicErrors {
+        &self.systematic
     }
 
     /// Robot number this camera belongs to.
@@ -194,12 +243,12 @@ impl Camera {
         self.range_sigma_m + self.sigma_growth_per_m * range_m
     }
 
-    /// World position of the lens for the robot at `robot_pose` (m).
+    /// World position of the lens for the robot at `robot_pose` (m), with its height error.
     pub fn lens_in_world(&self, robot_pose: &PlanarState) -> Vector3<f64> {
         Vector3::new(
             robot_pose.position_m.x,
             robot_pose.position_m.y,
-            self.mount_height_m,
+            self.mount_height_m + self.systematic.height_error_m,
         )
     }
 
@@ -252,7 +301,8 @@ impl Camera {
             return (0.0, CameraOutcome::NoTag);
         };
         let lens = self.lens_in_world(robot_pose);
-        let line_of_sight = to_na(quad.translation()) - lens;
+        let tag = to_na(quad.translation()) + to_na_quat(*quad.rotation()) * self.systematic.tag_offset_m;
+        let line_of_sight = tag - lens;
         let range_m = line_of_sight.norm();
         if range_m > self.max_range_m {
             return (range_m, CameraOutcome::OutOfRange);
@@ -291,7 +341,8 @@ impl Camera {
         (
             range_m,
             CameraOutcome::Range {
-                range_m: (range_m + sigma_m * noise).max(0.0),
+                range_m: ((1.0 + self.systematic.scale) * range_m + self.systematic.bias_m + sigma_m * noise)
+                    .max(0.0),
                 sigma_m,
             },
         )

@@ -3,5 +3,5 @@
 pub mod camera;
 pub mod lrf;
 
-pub use camera::{Camera, CameraEvent, CameraOutcome};
+pub use camera::{Camera, CameraEvent, CameraOutcome, SystematicErrors};
 pub use lrf::{LaserScan, Lrf, wall_faces};

@@ -73,10 +73,10 @@ fn claim_section(out: &mut String, plan: &SweepPlan, claim: &ClaimOutcome) {
         .unwrap_or_default();
     let _ = writeln!(
         out,
-        "`{} {}` in at least {} of the planned runs at every grid point{}.\n",
+        "`{} {}` in {} of the planned runs at every grid point{}.\n",
         claim.metric,
         claim.bound,
-        claim.in_fraction,
+        share_text(claim.in_fraction),
         if where_text.is_empty() {
             String::new()
         } else {
@@ -321,6 +321,15 @@ pub fn write_report<H>(
     out.flush().map_err(CollectError::io(path))
 }
 
+/// A claim's required share of runs in words: `all`, or `at least 90 %`.
+fn share_text(in_fraction: f64) -> String {
+    if in_fraction >= 1.0 {
+        "all".to_owned()
+    } else {
+        format!("at least {} %", (in_fraction * 1e4).round() / 1e2)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -339,6 +348,14 @@ mod tests {
             .map(number)
             .collect();
         assert_eq!(got, ["-0.0031", "2.500e-5", "0.0000", "272.2500", "-"]);
+    }
+
+    #[test]
+    fn a_claims_share_reads_as_all_or_a_percentage() {
+        assert_eq!(share_text(1.0), "all");
+        assert_eq!(share_text(0.9), "at least 90 %");
+        assert_eq!(share_text(0.95), "at least 95 %");
+        assert_eq!(share_text(0.125), "at least 12.5 %");
     }
 
     #[test]

@@ -236,6 +236,23 @@ fn rt_circle_range_ekf_is_within_1_3_times_the_crlb() {
     check_claims(rt_circle(), &[("range EKF 3D RMSE <= 1.3 x CRLB", &[Holds])]);
 }
 
+/// The matched-model bound (the CRLB with the process noise fitted to each run's truth): the
+/// range EKF is above it on every seed, and within 1.5x of it on none (median 6.6x): with Eq.
+/// 10.7's sigma_R it passes each fix through (tests/tests/matched_bound.rs).
+#[test]
+fn rt_circle_range_ekf_is_above_the_matched_bound_but_not_within_1_5_times_it() {
+    check_claims(
+        rt_circle(),
+        &[
+            ("range EKF 3D RMSE >= the matched-model bound", &[Holds]),
+            (
+                "range EKF 3D RMSE <= 1.5 x the matched-model bound",
+                &[Expected::measured(0, 50)],
+            ),
+        ],
+    );
+}
+
 #[test]
 fn rt_circle_quadrotor_on_its_estimate_stays_within_0_3_m_of_its_path() {
     check_claims(

@@ -12,7 +12,7 @@
 
 use std::fmt;
 
-use ::localization::particle_filter::MAX_PARTICLES;
+use ::localization::particle_filter::{MAX_PARTICLES, Refill};
 use ::localization::triad::{Triad, TriadPolicy, TriadSelector, triad_count};
 use serde::Deserialize;
 use serde::de::value::{MapAccessDeserializer, StrDeserializer};
@@ -65,6 +65,11 @@ pub struct Localization {
     pub rate_hz: f64,
     /// Particles of the PF. Default 1000.
     pub particles: u32,
+    /// How the PF refills its particles after resampling: `"optimal_proposal"` (default; the
+    /// consistent filter Alg. 4's weights and refill covariance are built from) or
+    /// `"thesis_mean"` (Alg. 4 steps 14-18 as printed, duplicates replaced about the set's mean;
+    /// overconfident, kept for comparison). See `localization::particle_filter::Refill`.
+    pub pf_refill: Refill,
     /// Process noise sigma of the 6-state (position, velocity) model, all components
     /// (`sigma_R`, Eq. 10.7). Default 0.05.
     pub sigma_r: f64,
@@ -87,6 +92,7 @@ impl Default for Localization {
             active: Estimator::Ekf,
             rate_hz: 100.0,
             particles: 1000,
+            pf_refill: Refill::OptimalProposal,
             sigma_r: 0.05,
             range_window_s: 0.2,
             gate_probability: 0.997,

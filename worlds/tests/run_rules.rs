@@ -227,6 +227,19 @@ fn more_particles_than_the_filter_allows_are_refused() {
 }
 
 #[test]
+fn the_pf_refill_is_the_optimal_proposal_unless_the_thesis_mean_is_asked_for() {
+    use localization::particle_filter::Refill;
+    assert_eq!(accepted(BASE).localization.pf_refill, Refill::OptimalProposal);
+    let w = accepted(&format!("{BASE}\n[localization]\npf_refill = \"thesis_mean\"\n"));
+    assert_eq!(w.localization.pf_refill, Refill::ThesisMean);
+    refused(
+        &format!("{BASE}\n[localization]\npf_refill = \"mean\"\n"),
+        "pf_refill",
+        "localization.pf_refill",
+    );
+}
+
+#[test]
 fn a_range_window_longer_than_the_pose_history_is_refused() {
     // `mrl run`: "localization.range_window_s = 0.7 s is longer than the 64 robot poses the MRL
     // node keeps span at the 100 Hz robot loop (0.63 s)".

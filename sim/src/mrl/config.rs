@@ -143,6 +143,7 @@ impl MrlConfig {
             active: kind(&loc.active),
             rate_hz: loc.rate_hz,
             particles: loc.particles as usize,
+            refill: loc.pf_refill,
             process: VelocityModel {
                 sigma_r: [loc.sigma_r; 6],
                 ..VelocityModel::default()
@@ -225,6 +226,24 @@ mod tests {
         assert_eq!(c.range_window_s, 0.2);
         assert_eq!(c.triad, TriadPolicy::Nearest);
         assert_eq!(c.pf_seed, stream_seed(42, ids::PARTICLE_FILTER));
+    }
+
+    #[test]
+    fn world_pf_refill_is_taken_as_it_is() {
+        assert_eq!(
+            MrlConfig::from_world(&worlds::Localization::default(), 3, 0)
+                .unwrap()
+                .refill,
+            Refill::OptimalProposal
+        );
+        let loc = worlds::Localization {
+            pf_refill: Refill::ThesisMean,
+            ..worlds::Localization::default()
+        };
+        assert_eq!(
+            MrlConfig::from_world(&loc, 3, 0).unwrap().refill,
+            Refill::ThesisMean
+        );
     }
 
     #[test]

@@ -111,8 +111,12 @@ impl FormationSpec {
         for (name, l) in names.iter().zip(sides) {
             check::positive(&path.key(name), l)?;
         }
-        check::all_finite(&path.key("centre_m"), &self.centre_m)?;
-        check::finite(&path.key("yaw_rad"), self.yaw_rad)?;
+        let centre = path.key("centre_m");
+        self.centre_m
+            .iter()
+            .enumerate()
+            .try_for_each(|(i, &c)| crate::path::within_extent(&centre.index(i), c))?;
+        crate::path::angle(&path.key("yaw_rad"), self.yaw_rad)?;
         // Triangle inequality: report the longest side against the sum of the other two.
         let (longest, _) =
             sides.iter().enumerate().fold(

@@ -50,6 +50,9 @@ impl Estimator {
     }
 }
 
+/// Largest `sigma_r` accepted (m per 10 ms step).
+pub const MAX_SIGMA_R: f64 = 100.0;
+
 /// `[localization]`.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -144,6 +147,8 @@ impl Localization {
             ));
         }
         check::positive(&path.key("sigma_r"), self.sigma_r)?;
+        // Far beyond any motion per 10 ms step; its square stays finite in the covariances.
+        check::in_left_open(&path.key("sigma_r"), self.sigma_r, 0.0, MAX_SIGMA_R)?;
         check::positive(&path.key("range_window_s"), self.range_window_s)?;
         check::in_open(&path.key("gate_probability"), self.gate_probability, 0.0, 1.0)?;
         if let TriadPolicy::DopThreshold { threshold, order } = &self.triad {

@@ -70,10 +70,10 @@ pub struct QuadrotorSpec {
 impl QuadrotorSpec {
     pub(crate) fn validate(&self, path: &FieldPath, duration_s: f64) -> Check {
         let start = path.key("start");
-        check::finite(&start.key("x_m"), self.start.x_m)?;
-        check::finite(&start.key("y_m"), self.start.y_m)?;
-        check::non_negative(&start.key("z_m"), self.start.z_m)?;
-        check::finite(&start.key("yaw_rad"), self.start.yaw_rad)?;
+        crate::path::within_extent(&start.key("x_m"), self.start.x_m)?;
+        crate::path::within_extent(&start.key("y_m"), self.start.y_m)?;
+        check::in_closed(&start.key("z_m"), self.start.z_m, 0.0, crate::path::MAX_EXTENT_M)?;
+        crate::path::angle(&start.key("yaw_rad"), self.start.yaw_rad)?;
         validate_vehicle(path, &self.params, &self.gains)?;
         crate::path::validate_path(&path.key("path"), &self.path, duration_s)?;
         let first = self.path.start_position();

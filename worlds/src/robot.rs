@@ -29,9 +29,9 @@ pub struct Pose2 {
 
 impl Pose2 {
     pub(crate) fn validate(&self, path: &FieldPath) -> Check {
-        check::finite(&path.key("x_m"), self.x_m)?;
-        check::finite(&path.key("y_m"), self.y_m)?;
-        check::finite(&path.key("yaw_rad"), self.yaw_rad)
+        crate::path::within_extent(&path.key("x_m"), self.x_m)?;
+        crate::path::within_extent(&path.key("y_m"), self.y_m)?;
+        crate::path::angle(&path.key("yaw_rad"), self.yaw_rad)
     }
 
     /// Distance between the positions of two poses \[m\].

@@ -7,6 +7,7 @@
 pub mod calibration;
 pub mod cli;
 pub mod error;
+pub mod figures;
 pub mod metrics;
 pub mod mrl;
 pub mod omni;

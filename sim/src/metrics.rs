@@ -11,6 +11,7 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
+use localization::LocalizationError;
 use localization::estimator::{VelocityModel, mahalanobis2};
 use localization::solvability::{TriadUncertainty, solvability_exact};
 use localization::triad::TriadPolicy;
@@ -44,9 +45,30 @@ impl SolvabilityCheck {
     /// Whether the `exact` solvability (Ch. 7) is at least `threshold` (a triad the
     /// method rejects is not solvable).
     pub fn is_solvable(&self, threshold: f64) -> bool {
+        self.solvability().is_ok_and(|s| s >= threshold)
+    }
+
+    /// The `exact` solvability `SM_abc(p_u)` of the step's triad at the true receiver
+    /// (Ch. 7); errors where the method rejects the triad (collinear, ...).
+    pub fn solvability(&self) -> Result<f64, LocalizationError> {
         TriadUncertainty::new(self.stations, self.station_covs, self.sigma_m)
             .and_then(|t| solvability_exact(&t, &self.receiver))
-            .is_ok_and(|s| s >= threshold)
+    }
+
+    /// The check of `out`'s triad at `truth`: the stations and covariances of the step's
+    /// ranges of its three robots and the largest of their range sigmas; `None` without a
+    /// triad or a range of each of its robots.
+    pub fn at_step(out: &MrlStepOutput, truth: &Vector3<f64>) -> Option<Self> {
+        let triad = out.triad.as_ref()?;
+        let [Some(a), Some(b), Some(c)] = triad.robots.map(|id| out.range_of(id)) else {
+            return None;
+        };
+        Some(Self {
+            stations: [a.station, b.station, c.station],
+            station_covs: [a.station_cov, b.station_cov, c.station_cov],
+            sigma_m: a.sigma_m.max(b.sigma_m).max(c.sigma_m),
+            receiver: *truth,
+        })
     }
 
     /// A fingerprint of the check with `threshold`, so that a recorded result can stand in
@@ -940,17 +962,8 @@ impl RunMetrics {
         self.matched
             .observe_motion(out.initialised, out.dt_s, &out.u_t, truth);
 
-        let mut check = None;
+        let check = SolvabilityCheck::at_step(out, truth);
         if let Some(triad) = &out.triad {
-            let ranges = triad.robots.map(|id| out.range_of(id));
-            if let [Some(a), Some(b), Some(c)] = ranges {
-                check = Some(SolvabilityCheck {
-                    stations: [a.station, b.station, c.station],
-                    station_covs: [a.station_cov, b.station_cov, c.station_cov],
-                    sigma_m: a.sigma_m.max(b.sigma_m).max(c.sigma_m),
-                    receiver: *truth,
-                });
-            }
             if self.triads.last().is_none_or(|last| last.number != triad.number) {
                 self.triads.push(TriadSwitch {
                     t_s: s_from_ns(out.t_ns),

@@ -2,6 +2,7 @@
 
 pub mod calibrate;
 pub mod check;
+pub mod figures;
 pub mod replay;
 pub mod report;
 pub mod run;
@@ -56,6 +57,8 @@ pub enum Command {
     Calibrate(calibrate::CalibrateArgs),
     /// Solvability maps of trilateration (thesis Ch. 7) as CSV and PNG.
     Solvability(solvability::SolvabilityArgs),
+    /// The thesis' figures and tables (PNG, CSV and FIGURES.md) from the code as it stands.
+    Figures(figures::FiguresArgs),
     /// Runs a sweep (a grid of world keys x seeds) here or on Slurm; `sweep collect DIR`
     /// merges its results.
     Sweep(sweep::SweepArgs),
@@ -70,6 +73,7 @@ pub fn dispatch(cli: Cli) -> Result<(), CliError> {
         Command::Check(args) => check::run(&args),
         Command::Calibrate(args) => calibrate::run(&args),
         Command::Solvability(args) => solvability::run(&args),
+        Command::Figures(args) => figures::run(&args),
         Command::Sweep(args) => sweep::run(&args),
     }
 }

@@ -78,6 +78,36 @@ pub const FIGURES: &[Figure] = &[
         timed: false,
         make: super::noise::make,
     },
+    Figure {
+        name: "sec_9_1_linear_five",
+        thesis: "Sec. 9.1, Figs 9.2-9.5",
+        timed: false,
+        make: super::runs::make_linear_five,
+    },
+    Figure {
+        name: "sec_9_2_circle_moving",
+        thesis: "Sec. 9.2, Figs 9.8-9.10",
+        timed: false,
+        make: super::runs::make_circle_moving,
+    },
+    Figure {
+        name: "sec_9_3_corridor_turn",
+        thesis: "Sec. 9.3, Figs 9.11-9.17",
+        timed: false,
+        make: super::corridor::make,
+    },
+    Figure {
+        name: "ch10_rt_circle",
+        thesis: "Sec. 10.2, Figs 10.5-10.7",
+        timed: false,
+        make: super::runs::make_rt_circle,
+    },
+    Figure {
+        name: "ch10_rt_square",
+        thesis: "Sec. 10.3, Figs 10.9-10.11",
+        timed: false,
+        make: super::runs::make_rt_square,
+    },
 ];
 
 /// The figures named in `only` (all for none), in [`FIGURES`] order; errors on an unknown

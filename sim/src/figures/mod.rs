@@ -2,13 +2,16 @@
 //! (PNGs, the CSV behind each, and `FIGURES.md` with each beside the thesis' claim).
 
 mod ch7;
+mod corridor;
 mod error;
 mod figure;
 mod maps;
 mod noise;
 mod plot;
+mod runs;
 mod style;
 mod table_7_1;
+mod trace;
 
 pub use error::FiguresError;
 pub use figure::{FIGURES, Figure, Section, Settings, select, write_index};

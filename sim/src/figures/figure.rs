@@ -108,6 +108,12 @@ pub const FIGURES: &[Figure] = &[
         timed: false,
         make: super::runs::make_rt_square,
     },
+    Figure {
+        name: "statistics",
+        thesis: "claims over seeds",
+        timed: false,
+        make: super::stats::make,
+    },
 ];
 
 /// The figures named in `only` (all for none), in [`FIGURES`] order; errors on an unknown

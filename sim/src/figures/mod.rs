@@ -9,6 +9,7 @@ mod maps;
 mod noise;
 mod plot;
 mod runs;
+mod stats;
 mod style;
 mod table_7_1;
 mod trace;

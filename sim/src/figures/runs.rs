@@ -104,16 +104,29 @@ pub fn top_view_parts(
     (groups, lines, labels)
 }
 
-/// Where each estimator was lost, as marks.
+/// Where each estimator was lost, as marks; losses within 1 % of the run of each other
+/// share one mark, so that their labels do not overlap.
 fn loss_marks(t: &Trace) -> Vec<Mark> {
-    t.summary
+    let near_s = 0.01 * t.summary.sim_time_s;
+    let mut lost: Vec<(f64, &str)> = t
+        .summary
         .estimators
         .iter()
-        .filter_map(|(name, e)| {
-            e.lost_at_s.map(|x| Mark {
-                x,
-                label: format!("{name} lost"),
-            })
+        .filter_map(|(name, e)| e.lost_at_s.map(|x| (x, name.as_str())))
+        .collect();
+    lost.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut marks: Vec<(f64, Vec<&str>)> = Vec::new();
+    for (x, name) in lost {
+        match marks.last_mut() {
+            Some((x0, names)) if x - *x0 < near_s => names.push(name),
+            _ => marks.push((x, vec![name])),
+        }
+    }
+    marks
+        .into_iter()
+        .map(|(x, names)| Mark {
+            x,
+            label: format!("{} lost", names.join(", ")),
         })
         .collect()
 }

@@ -963,14 +963,14 @@ impl RunMetrics {
             .observe_motion(out.initialised, out.dt_s, &out.u_t, truth);
 
         let check = SolvabilityCheck::at_step(out, truth);
-        if let Some(triad) = &out.triad {
-            if self.triads.last().is_none_or(|last| last.number != triad.number) {
-                self.triads.push(TriadSwitch {
-                    t_s: s_from_ns(out.t_ns),
-                    number: triad.number,
-                    robots: triad.robots,
-                });
-            }
+        if let Some(triad) = &out.triad
+            && self.triads.last().is_none_or(|last| last.number != triad.number)
+        {
+            self.triads.push(TriadSwitch {
+                t_s: s_from_ns(out.t_ns),
+                number: triad.number,
+                robots: triad.robots,
+            });
         }
         self.fixes += u64::from(out.fix.is_some());
         self.fix_failures.merge(&out.fix_failures);

@@ -76,26 +76,47 @@ fn every_png_decodes_with_its_size_and_is_not_blank() {
     // table_7_1 has no picture; the others one each, fig_7_20 one.
     assert_eq!(pngs.len(), SUBSET.len() - 1, "{pngs:?}");
     for png in &pngs {
-        let img = image::open(png).unwrap_or_else(|e| panic!("{}: {e}", png.display())).to_luma8();
+        let img = image::open(png)
+            .unwrap_or_else(|e| panic!("{}: {e}", png.display()))
+            .to_luma8();
         let (w, h) = img.dimensions();
-        assert!(w >= 1000 && h >= 800, "{}: {w} x {h} px, expected at least 1000 x 800", png.display());
+        assert!(
+            w >= 1000 && h >= 800,
+            "{}: {w} x {h} px, expected at least 1000 x 800",
+            png.display()
+        );
         let n = f64::from(w * h);
         let mean = img.pixels().map(|p| f64::from(p.0[0])).sum::<f64>() / n;
-        let var = img.pixels().map(|p| (f64::from(p.0[0]) - mean).powi(2)).sum::<f64>() / n;
+        let var = img
+            .pixels()
+            .map(|p| (f64::from(p.0[0]) - mean).powi(2))
+            .sum::<f64>()
+            / n;
         // A white page with a few labels has a variance of a few hundred; a drawn figure
         // with filled maps or many lines well above that, and a blank one 0.
-        assert!(var > 500.0, "{}: grey variance {var:.1}, expected > 500 (blank?)", png.display());
+        assert!(
+            var > 500.0,
+            "{}: grey variance {var:.1}, expected > 500 (blank?)",
+            png.display()
+        );
         let csv = png.with_extension("csv");
         let shares = png.with_file_name(format!(
             "{}_shares.csv",
             png.file_stem().unwrap().to_string_lossy()
         ));
-        assert!(csv.exists() || shares.exists(), "{}: no CSV beside it", png.display());
+        assert!(
+            csv.exists() || shares.exists(),
+            "{}: no CSV beside it",
+            png.display()
+        );
     }
     let md = read(dir, "FIGURES.md");
     for png in &pngs {
         let file = png.file_name().unwrap().to_string_lossy().to_string();
-        assert!(md.contains(&format!("]({file})")), "FIGURES.md does not show {file}");
+        assert!(
+            md.contains(&format!("]({file})")),
+            "FIGURES.md does not show {file}"
+        );
     }
 }
 
@@ -114,7 +135,12 @@ fn two_runs_give_the_same_png_and_csv_bytes() {
         }
         let a = std::fs::read(first.join(&file)).unwrap();
         let b = std::fs::read(&path).unwrap();
-        assert!(a == b, "{file}: {} bytes against {} bytes, not identical", a.len(), b.len());
+        assert!(
+            a == b,
+            "{file}: {} bytes against {} bytes, not identical",
+            a.len(),
+            b.len()
+        );
         compared += 1;
     }
     assert_eq!(compared, 4, "two PNGs and two CSVs");
@@ -132,7 +158,11 @@ fn table_7_1_ratios_in_figures_md_are_the_csvs() {
     );
     let mut sums: BTreeMap<String, (f64, f64)> = BTreeMap::new();
     for r in &rows {
-        let key = if r[d] == "0" { r[m].clone() } else { format!("{} {}", r[m], r[d]) };
+        let key = if r[d] == "0" {
+            r[m].clone()
+        } else {
+            format!("{} {}", r[m], r[d])
+        };
         let e = sums.entry(key).or_default();
         e.0 += r[t].parse::<f64>().unwrap();
         e.1 += 1.0;
@@ -149,7 +179,10 @@ fn table_7_1_ratios_in_figures_md_are_the_csvs() {
     ] {
         let ratio = mean(num) / mean(den);
         let row = format!("| {num} / {den} | {ratio:.1}x | {thesis} |");
-        assert!(md.contains(&row), "FIGURES.md lacks the row {row}, computed from table_7_1.csv");
+        assert!(
+            md.contains(&row),
+            "FIGURES.md lacks the row {row}, computed from table_7_1.csv"
+        );
         // Monte Carlo must cost more than the closed form it approximates.
         assert!(ratio > 1.0, "{num} / {den} = {ratio}");
     }
@@ -177,7 +210,12 @@ fn noise_spans_in_figures_md_are_the_csvs() {
         );
         assert!(md.contains(&row), "FIGURES.md lacks {row}, computed from the CSV");
         // More noise, less solvability: the last share is below the first.
-        assert!(v[v.len() - 1] < v[0], "{col}: {} at 0.3 m against {} at 0.01 m", v[v.len() - 1], v[0]);
+        assert!(
+            v[v.len() - 1] < v[0],
+            "{col}: {} at 0.3 m against {} at 0.01 m",
+            v[v.len() - 1],
+            v[0]
+        );
     }
 }
 

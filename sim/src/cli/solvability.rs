@@ -11,7 +11,6 @@
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 
 use anyhow::{Context, anyhow, bail};
 use localization::solvability::{
@@ -21,10 +20,6 @@ use nalgebra::Vector3;
 use plotters::prelude::*;
 
 use super::CliError;
-
-/// The font of the PNG text, shipped so that a machine without fonts can draw
-/// labels (DejaVu Sans, Bitstream Vera / DejaVu licence, free to redistribute).
-static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 
 /// Arguments of `mrl solvability`.
 #[derive(Debug, Clone, clap::Args)]
@@ -365,12 +360,10 @@ fn summary(input: &Input, map: &SolvabilityMap, threshold: Option<f64>) -> Strin
     s
 }
 
-/// Registers the shipped font once under the family name "sans-serif".
+/// Registers the shipped font once under the family name "sans-serif"
+/// ([`crate::figures::register_font`]).
 fn register_font() -> anyhow::Result<()> {
-    static DONE: OnceLock<bool> = OnceLock::new();
-    let ok =
-        *DONE.get_or_init(|| plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_ok());
-    if ok {
+    if crate::figures::register_font() {
         Ok(())
     } else {
         Err(anyhow!("cannot load the shipped font"))

@@ -15,7 +15,11 @@ use super::style::csv_number;
 /// formation centered at the origin"): equilateral, side 3.0 m, robot 3 on +y, the base
 /// plane at z = 0. The thesis gives no coordinates (its figures are lost); these are the
 /// solvability benches' (`localization/benches/solvability.rs`).
-pub const EQUILATERAL_M: [[f64; 3]; 3] = [[-1.4982, -0.8650, 0.0], [1.4982, -0.8650, 0.0], [0.0, 1.7300, 0.0]];
+pub const EQUILATERAL_M: [[f64; 3]; 3] = [
+    [-1.4982, -0.8650, 0.0],
+    [1.4982, -0.8650, 0.0],
+    [0.0, 1.7300, 0.0],
+];
 
 /// The formation as points.
 pub fn equilateral() -> [Vector3<f64>; 3] {
@@ -70,14 +74,23 @@ pub fn share_at_least(sm: &[f64], threshold: f64) -> f64 {
 
 /// The mean of `v` (0 for none).
 pub fn mean(v: &[f64]) -> f64 {
-    if v.is_empty() { 0.0 } else { v.iter().sum::<f64>() / v.len() as f64 }
+    if v.is_empty() {
+        0.0
+    } else {
+        v.iter().sum::<f64>() / v.len() as f64
+    }
 }
 
 /// The CSV of maps over the same points: `x,y,z` then one column per map.
 pub fn maps_csv(points: &[Vector3<f64>], names: &[&str], maps: &[&[f64]]) -> String {
     let mut s = format!("x_m,y_m,z_m,{}\n", names.join(","));
     for (i, p) in points.iter().enumerate() {
-        s.push_str(&format!("{},{},{}", csv_number(p.x), csv_number(p.y), csv_number(p.z)));
+        s.push_str(&format!(
+            "{},{},{}",
+            csv_number(p.x),
+            csv_number(p.y),
+            csv_number(p.z)
+        ));
         for m in maps {
             s.push(',');
             s.push_str(&csv_number(m.get(i).copied().unwrap_or(f64::NAN)));

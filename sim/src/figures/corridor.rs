@@ -6,11 +6,13 @@ use std::fmt::Write as _;
 
 use plotters::prelude::*;
 
-use super::error::{FiguresError, draw_error};
+use super::error::FiguresError;
 use super::figure::{Section, Settings};
 use super::maps::SM_THRES;
-use super::plot::{LineChart, PointGroup, Series, TopView, canvas, draw_footer, draw_lines, draw_top_view};
-use super::runs::{estimator_table, run_world};
+use super::plot::{
+    LineChart, PointGroup, Polyline, Series, TopView, canvas, draw_lines, draw_top_view, finish,
+};
+use super::runs::{estimator_table, run_world, wall_lines};
 use super::trace::Trace;
 
 /// The formation's triangle is drawn every this many seconds.
@@ -18,7 +20,7 @@ const TRIANGLE_EVERY_S: f64 = 10.0;
 
 /// Robot triangles every [`TRIANGLE_EVERY_S`], the walls, and the UAV path split into
 /// solvable and unsolvable samples.
-fn view_parts(t: &Trace) -> (Vec<PointGroup>, Vec<(Vec<(f64, f64)>, RGBColor)>) {
+fn view_parts(t: &Trace) -> (Vec<PointGroup>, Vec<Polyline>) {
     let solvable = |want: bool| -> Vec<(f64, f64)> {
         t.samples
             .iter()
@@ -40,16 +42,7 @@ fn view_parts(t: &Trace) -> (Vec<PointGroup>, Vec<(Vec<(f64, f64)>, RGBColor)>) 
             radius: 3,
         },
     ];
-    let mut lines: Vec<(Vec<(f64, f64)>, RGBColor)> = t
-        .walls
-        .iter()
-        .map(|w| {
-            (
-                vec![(w.start_m[0], w.start_m[1]), (w.end_m[0], w.end_m[1])],
-                RGBColor(0, 0, 0),
-            )
-        })
-        .collect();
+    let mut lines = wall_lines(t);
     let mut next_s = 0.0;
     for p in &t.samples {
         if p.t_s >= next_s {
@@ -83,7 +76,7 @@ fn solvable_stats(t: &Trace) -> (f64, Option<f64>) {
     let first = t
         .samples
         .iter()
-        .find(|p| p.t_s > 1.0 && !(p.sm >= SM_THRES))
+        .find(|p| p.t_s > 1.0 && (p.sm < SM_THRES || p.sm.is_nan()))
         .map(|p| p.t_s);
     (share, first)
 }
@@ -109,10 +102,11 @@ pub fn make(settings: &Settings) -> Result<Section, FiguresError> {
     let (body, foot) = root.split_vertically(size.1 - 40);
     let (top, bottom) = body.split_vertically(620);
     let views = top.split_evenly((1, 2));
-    for (t, (area, label)) in [&with, &without]
-        .iter()
-        .zip(views.iter().zip(["with formation control", "without formation control"]))
-    {
+    for (t, (area, label)) in [&with, &without].iter().zip(
+        views
+            .iter()
+            .zip(["with formation control", "without formation control"]),
+    ) {
         let (groups, lines) = view_parts(t);
         draw_top_view(
             area,
@@ -145,7 +139,10 @@ pub fn make(settings: &Settings) -> Result<Section, FiguresError> {
     draw_lines(
         &bottom,
         &LineChart {
-            title: format!("{} seed {}: SM of the triad at the UAV (exact)", with.world, with.seed),
+            title: format!(
+                "{} seed {}: SM of the triad at the UAV (exact)",
+                with.world, with.seed
+            ),
             x_desc: "t [s]",
             y_desc: "SM",
             series: &series,
@@ -156,12 +153,12 @@ pub fn make(settings: &Settings) -> Result<Section, FiguresError> {
         },
         &path,
     )?;
-    draw_footer(
+    finish(
+        &root,
         &foot,
         "Sec. 9.3, Figs 9.11-9.17: corridor_turn; grey triangles the formation every 10 s, walls black, the UAV path by solvability",
         &path,
     )?;
-    root.present().map_err(draw_error(&path))?;
 
     let (share_w, first_w) = solvable_stats(&with);
     let (share_o, first_o) = solvable_stats(&without);

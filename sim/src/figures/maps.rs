@@ -14,7 +14,7 @@ use super::ch7::{
 };
 use super::error::{FiguresError, draw_error, write_file};
 use super::figure::{Section, Settings};
-use super::plot::{Heatmap, canvas, draw_colour_bar, draw_footer, draw_heatmap};
+use super::plot::{Heatmap, canvas, draw_colour_bar, draw_heatmap, finish};
 use super::style::{LABEL_PX, TITLE_PX, map_colour};
 
 /// SM_thres of Figs 7.17-7.19 (line 1453).
@@ -35,8 +35,25 @@ fn draw_maps(path: &Path, cols: usize, panels: &[Heatmap<'_>], footer: &str) -> 
         draw_heatmap(area, panel, path)?;
     }
     draw_colour_bar(&bar, "SM", path)?;
-    draw_footer(&foot, footer, path)?;
-    root.present().map_err(draw_error(path))
+    finish(&root, &foot, footer, path)
+}
+
+/// Panels of titled maps over the same grid and stations.
+fn heatmaps<'a>(
+    data: &'a [(String, Vec<f64>)],
+    xs: &'a [f64],
+    ys: &'a [f64],
+    stations: &'a [(f64, f64)],
+) -> Vec<Heatmap<'a>> {
+    data.iter()
+        .map(|(title, values)| Heatmap {
+            title: title.clone(),
+            xs,
+            ys,
+            values,
+            stations,
+        })
+        .collect()
 }
 
 /// Figs 7.9-7.11: `pairwise-mc` with 50 and 1000 fresh draws per point and the closed form
@@ -51,34 +68,41 @@ pub fn make_methods(settings: &Settings) -> Result<Section, FiguresError> {
     let name = "fig_7_9_to_7_11";
     write_file(
         &settings.path(&format!("{name}.csv")),
-        &maps_csv(&points, &["sm_mc50", "sm_mc1000", "sm_closed"], &[&mc50, &mc1000, &closed]),
+        &maps_csv(
+            &points,
+            &["sm_mc50", "sm_mc1000", "sm_closed"],
+            &[&mc50, &mc1000, &closed],
+        ),
     )?;
     let (xs, ys) = axes(&grid)?;
     let stations = planar(&equilateral());
     let data = [
-        ("Fig. 7.9: pairwise-mc, 50 draws", &mc50),
-        ("Fig. 7.10: pairwise-mc, 1000 draws", &mc1000),
-        ("Fig. 7.11: pairwise closed form", &closed),
+        ("Fig. 7.9: pairwise-mc, 50 draws".to_string(), mc50.clone()),
+        ("Fig. 7.10: pairwise-mc, 1000 draws".to_string(), mc1000.clone()),
+        ("Fig. 7.11: pairwise closed form".to_string(), closed.clone()),
     ];
-    let panels: Vec<Heatmap<'_>> = data
-        .iter()
-        .map(|(title, v)| Heatmap {
-            title: (*title).to_string(),
-            xs: &xs,
-            ys: &ys,
-            values: v,
-            stations: &stations,
-        })
-        .collect();
+    let panels = heatmaps(&data, &xs, &ys, &stations);
     draw_maps(
         &settings.path(&format!("{name}.png")),
         3,
         &panels,
         "Figs 7.9-7.11: SM of the equilateral triad (side 3.0 m) at z = 1.25 m, sigma_p = sigma_l = 0.1 m, 20 x 20 m",
     )?;
-    let err = |v: &[f64]| mean(&v.iter().zip(&closed).map(|(a, b)| (a - b).abs()).collect::<Vec<_>>());
+    let err = |v: &[f64]| {
+        mean(
+            &v.iter()
+                .zip(&closed)
+                .map(|(a, b)| (a - b).abs())
+                .collect::<Vec<_>>(),
+        )
+    };
     let (e50, e1000) = (err(&mc50), err(&mc1000));
-    let worst = |v: &[f64]| v.iter().zip(&closed).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    let worst = |v: &[f64]| {
+        v.iter()
+            .zip(&closed)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+    };
     let mut body = String::new();
     let _ = writeln!(
         body,
@@ -102,7 +126,11 @@ pub fn make_methods(settings: &Settings) -> Result<Section, FiguresError> {
         mean(&closed),
         share_at_least(&closed, SM_THRES),
     );
-    let verdict = if e50 > 2.0 * e1000 { "reproduced" } else { "differs" };
+    let verdict = if e50 > 2.0 * e1000 {
+        "reproduced"
+    } else {
+        "differs"
+    };
     let _ = writeln!(
         body,
         "**Verdict: {verdict}.** With 50 draws the map is off the closed form by {e50:.4} on \
@@ -141,7 +169,10 @@ pub fn make_addition(settings: &Settings) -> Result<Section, FiguresError> {
         ("SM_123", vec![[1, 2, 3]]),
         ("SM_134", vec![[1, 3, 4]]),
         ("Fig. 7.15: max(SM_123, SM_134)", vec![[1, 2, 3], [1, 3, 4]]),
-        ("Fig. 7.16: max(SM_123, SM_134, SM_235)", vec![[1, 2, 3], [1, 3, 4], [2, 3, 5]]),
+        (
+            "Fig. 7.16: max(SM_123, SM_134, SM_235)",
+            vec![[1, 2, 3], [1, 3, 4], [2, 3, 5]],
+        ),
     ];
     let mut maps = Vec::new();
     for (_, triads) in &sets {
@@ -156,21 +187,20 @@ pub fn make_addition(settings: &Settings) -> Result<Section, FiguresError> {
     let refs: Vec<&[f64]> = maps.iter().map(Vec::as_slice).collect();
     write_file(
         &settings.path(&format!("{name}.csv")),
-        &maps_csv(&points, &["sm_123", "sm_134", "sm_123_134", "sm_123_134_235"], &refs),
+        &maps_csv(
+            &points,
+            &["sm_123", "sm_134", "sm_123_134", "sm_123_134_235"],
+            &refs,
+        ),
     )?;
     let (xs, ys) = axes(&grid)?;
     let st = planar(&stations);
-    let panels: Vec<Heatmap<'_>> = sets
+    let data: Vec<(String, Vec<f64>)> = sets
         .iter()
         .zip(&maps)
-        .map(|((title, _), v)| Heatmap {
-            title: (*title).to_string(),
-            xs: &xs,
-            ys: &ys,
-            values: v,
-            stations: &st,
-        })
+        .map(|((title, _), v)| ((*title).to_string(), v.clone()))
         .collect();
+    let panels = heatmaps(&data, &xs, &ys, &st);
     draw_maps(
         &settings.path(&format!("{name}.png")),
         2,
@@ -193,7 +223,11 @@ pub fn make_addition(settings: &Settings) -> Result<Section, FiguresError> {
     }
     let gain2 = shares[2] - shares[0].max(shares[1]);
     let gain3 = shares[3] - shares[2];
-    let verdict = if gain2 > 0.0 && gain3 > 0.0 { "reproduced" } else { "differs" };
+    let verdict = if gain2 > 0.0 && gain3 > 0.0 {
+        "reproduced"
+    } else {
+        "differs"
+    };
     let _ = writeln!(
         body,
         "\n**Verdict: {verdict}.** Adding f134 to f123 raises the solvable share (SM >= 0.97) by \
@@ -222,7 +256,11 @@ pub fn make_threshold(settings: &Settings) -> Result<Section, FiguresError> {
     let n_slice = points.len() / 2;
     let pairwise = per_point_map(&triad, &points, Method::Pairwise, 0, 0)?;
     let exact = per_point_map(&triad, &points, Method::Exact, 0, 0)?;
-    let thres = |v: &[f64]| v.iter().map(|&s| f64::from(u8::from(s >= SM_THRES))).collect::<Vec<f64>>();
+    let thres = |v: &[f64]| {
+        v.iter()
+            .map(|&s| f64::from(u8::from(s >= SM_THRES)))
+            .collect::<Vec<f64>>()
+    };
     let (tp, te) = (thres(&pairwise), thres(&exact));
     write_file(
         &settings.path(&format!("{name}_planes.csv")),
@@ -241,16 +279,7 @@ pub fn make_threshold(settings: &Settings) -> Result<Section, FiguresError> {
         ("exact, z = 3 m".into(), slice(&exact, 1)),
         ("exact >= 97 %, 3 m".into(), slice(&te, 1)),
     ];
-    let panels: Vec<Heatmap<'_>> = data
-        .iter()
-        .map(|(title, v)| Heatmap {
-            title: title.clone(),
-            xs: &xs,
-            ys: &ys,
-            values: v,
-            stations: &st,
-        })
-        .collect();
+    let panels = heatmaps(&data, &xs, &ys, &st);
     draw_maps(
         &settings.path(&format!("{name}_planes.png")),
         4,
@@ -267,7 +296,11 @@ pub fn make_threshold(settings: &Settings) -> Result<Section, FiguresError> {
         &settings.path(&format!("{name}_stack.csv")),
         &maps_csv(&spoints, &["sm_pairwise", "sm_exact"], &[&sp, &se]),
     )?;
-    draw_stack(&settings.path(&format!("{name}_stack.png")), &stack, &[("pairwise", &sp), ("exact", &se)])?;
+    draw_stack(
+        &settings.path(&format!("{name}_stack.png")),
+        &stack,
+        &[("pairwise", &sp), ("exact", &se)],
+    )?;
 
     let share = |v: &[f64], k: usize| share_at_least(&v[k * n_slice..(k + 1) * n_slice], SM_THRES);
     let per_slice = stack.x.count()? * stack.y.count()?;
@@ -342,7 +375,7 @@ fn monotone_columns(sm: &[f64], per_slice: usize, nz: usize) -> f64 {
     let ok = (0..per_slice)
         .filter(|&i| {
             let col: Vec<bool> = (0..nz).map(|k| sm[k * per_slice + i] >= SM_THRES).collect();
-            col.windows(2).all(|w| !(w[0] && !w[1]))
+            col.windows(2).all(|w| !w[0] || w[1])
         })
         .count();
     ok as f64 / per_slice.max(1) as f64
@@ -381,10 +414,19 @@ fn draw_stack(path: &Path, grid: &MapGrid, maps: &[(&str, &[f64])]) -> Result<()
             .map_err(&e)?;
         for (k, &z) in heights.iter().enumerate() {
             let shade = map_colour(k as f64 / (heights.len().max(2) - 1) as f64);
-            let outline = [(-10.0, -10.0), (10.0, -10.0), (10.0, 10.0), (-10.0, 10.0), (-10.0, -10.0)]
-                .map(|(x, y)| project(x, y, z));
-            ctx.draw_series(std::iter::once(PathElement::new(outline.to_vec(), BLACK.mix(0.3))))
-                .map_err(&e)?;
+            let outline = [
+                (-10.0, -10.0),
+                (10.0, -10.0),
+                (10.0, 10.0),
+                (-10.0, 10.0),
+                (-10.0, -10.0),
+            ]
+            .map(|(x, y)| project(x, y, z));
+            ctx.draw_series(std::iter::once(PathElement::new(
+                outline.to_vec(),
+                BLACK.mix(0.3),
+            )))
+            .map_err(&e)?;
             // Back rows first so that nearer cells cover farther ones.
             let cells = (0..ny).rev().flat_map(|iy| (0..nx).map(move |ix| (ix, iy)));
             ctx.draw_series(
@@ -410,12 +452,12 @@ fn draw_stack(path: &Path, grid: &MapGrid, maps: &[(&str, &[f64])]) -> Result<()
             .map_err(&e)?;
         }
     }
-    draw_footer(
+    finish(
+        &root,
         &foot,
         "Fig. 7.19: solvable cells (SM >= 97 %) of the equilateral triad at 0, 0.5, ..., 5 m, shaded by height (viridis), 41 x 41 per height",
         path,
-    )?;
-    root.present().map_err(&e)
+    )
 }
 
 #[cfg(test)]

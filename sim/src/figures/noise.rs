@@ -6,11 +6,13 @@ use std::fmt::Write as _;
 
 use localization::solvability::{Method, NoiseParams};
 
-use super::ch7::{area_grid, axes, equilateral, equilateral_triad, maps_csv, per_point_map, planar, share_at_least};
-use super::error::{FiguresError, draw_error, write_file};
+use super::ch7::{
+    area_grid, axes, equilateral, equilateral_triad, maps_csv, per_point_map, planar, share_at_least,
+};
+use super::error::{FiguresError, write_file};
 use super::figure::{Section, Settings};
 use super::maps::SM_THRES;
-use super::plot::{Heatmap, LineChart, Series, canvas, draw_colour_bar, draw_footer, draw_heatmap, draw_lines};
+use super::plot::{Heatmap, LineChart, Series, canvas, draw_colour_bar, draw_heatmap, draw_lines, finish};
 use super::style::csv_number;
 
 /// The swept sigmas (m): 0.01 to 0.30 every 0.01.
@@ -60,11 +62,15 @@ pub fn make(settings: &Settings) -> Result<Section, FiguresError> {
         for (w, swept) in [Swept::P, Swept::L].into_iter().enumerate() {
             for &s in &sigmas {
                 let triad = equilateral_triad(&noise(swept, s))?;
-                shares[m][w].push(share_at_least(&per_point_map(&triad, &points, method, 0, 0)?, SM_THRES));
+                shares[m][w].push(share_at_least(
+                    &per_point_map(&triad, &points, method, 0, 0)?,
+                    SM_THRES,
+                ));
             }
         }
     }
-    let mut csv = String::from("sigma_m,pairwise_vs_sigma_p,pairwise_vs_sigma_l,exact_vs_sigma_p,exact_vs_sigma_l\n");
+    let mut csv =
+        String::from("sigma_m,pairwise_vs_sigma_p,pairwise_vs_sigma_l,exact_vs_sigma_p,exact_vs_sigma_l\n");
     for (i, s) in sigmas.iter().enumerate() {
         let _ = writeln!(
             csv,
@@ -106,7 +112,8 @@ pub fn make(settings: &Settings) -> Result<Section, FiguresError> {
     )?;
     draw(settings, name, &sigmas, &shares, &mgrid, &maps, &titles)?;
     Ok(Section {
-        heading: "Figs 7.20-7.22: solvability against the station noise sigma_p and the range noise sigma_l".into(),
+        heading: "Figs 7.20-7.22: solvability against the station noise sigma_p and the range noise sigma_l"
+            .into(),
         body: body(name, &sigmas, &shares),
     })
 }
@@ -167,12 +174,12 @@ fn draw(
         )?;
     }
     draw_colour_bar(&bar, "SM", &path)?;
-    draw_footer(
+    finish(
+        &root,
         &foot,
         "Figs 7.20-7.22: equilateral triad (side 3.0 m), z = 1.25 m, 20 x 20 m; left the share against each sigma, right the maps at sigma_l 0.01 and 0.3 m (sigma_p 0.1 m)",
         &path,
-    )?;
-    root.present().map_err(draw_error(&path))
+    )
 }
 
 /// Largest minus smallest of `v`.

@@ -5,6 +5,7 @@
 use std::path::Path;
 
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use super::error::{FiguresError, draw_error};
@@ -24,6 +25,24 @@ pub fn canvas(path: &Path, size_px: (u32, u32)) -> Result<Area<'_>, FiguresError
     let root = BitMapBackend::new(path, size_px).into_drawing_area();
     root.fill(&WHITE).map_err(draw_error(path))?;
     Ok(root)
+}
+
+/// A chart of f64 x and y on a bitmap.
+pub type Chart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Draws the legend of `ctx`'s labelled series at `position`.
+pub fn draw_legend<'a, 'b: 'a>(
+    ctx: &mut Chart<'a, 'b>,
+    position: SeriesLabelPosition,
+    path: &Path,
+) -> Result<(), FiguresError> {
+    ctx.configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", LABEL_PX))
+        .draw()
+        .map_err(draw_error(path))
 }
 
 /// One line of a chart.
@@ -73,7 +92,9 @@ pub fn padded_range(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = values
         .into_iter()
         .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
     if !lo.is_finite() {
         return (0.0, 1.0);
     }
@@ -121,11 +142,13 @@ pub fn draw_lines(area: &Area<'_>, chart: &LineChart<'_>, path: &Path) -> Result
         let style = colour.stroke_width(2);
         let mut first = true;
         for run in runs(&s.points) {
-            let drawn = ctx.draw_series(LineSeries::new(run.iter().copied(), style)).map_err(&e)?;
+            let drawn = ctx
+                .draw_series(LineSeries::new(run.iter().copied(), style))
+                .map_err(&e)?;
             if first {
-                drawn
-                    .label(s.label.clone())
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3)));
+                drawn.label(s.label.clone()).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
+                });
                 first = false;
             }
             if chart.dots {
@@ -148,13 +171,7 @@ pub fn draw_lines(area: &Area<'_>, chart: &LineChart<'_>, path: &Path) -> Result
         .map_err(&e)?;
     }
     if chart.series.iter().any(|s| !s.points.is_empty()) {
-        ctx.configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", LABEL_PX))
-            .draw()
-            .map_err(&e)?;
+        draw_legend(&mut ctx, SeriesLabelPosition::UpperLeft, path)?;
     }
     Ok(())
 }
@@ -212,7 +229,11 @@ pub fn draw_heatmap(area: &Area<'_>, map: &Heatmap<'_>, path: &Path) -> Result<(
         EmptyElement::at((x, y))
             + Circle::new((0, 0), 5, WHITE.filled())
             + Circle::new((0, 0), 5, BLACK.stroke_width(2))
-            + Text::new(format!("{}", i + 1), (7, -18), ("sans-serif", LABEL_PX).into_font())
+            + Text::new(
+                format!("{}", i + 1),
+                (7, -18),
+                ("sans-serif", LABEL_PX).into_font(),
+            )
     }))
     .map_err(&e)?;
     Ok(())
@@ -258,6 +279,12 @@ pub struct PointGroup {
     pub radius: u32,
 }
 
+/// A polyline (x, y in m) with its colour.
+pub type Polyline = (Vec<(f64, f64)>, RGBColor);
+
+/// A labelled marker at (x, y) in m.
+pub type Label = ((f64, f64), String);
+
 /// A view from above: groups of points and plain polylines (walls, robot paths), equal
 /// scales on both axes.
 #[derive(Debug, Clone)]
@@ -267,9 +294,9 @@ pub struct TopView<'a> {
     /// The point groups, drawn in order.
     pub groups: &'a [PointGroup],
     /// Polylines drawn under the points (x, y in m), with their colour.
-    pub lines: &'a [(Vec<(f64, f64)>, RGBColor)],
+    pub lines: &'a [Polyline],
     /// Labelled markers (robots at their start: "1", "2", ...).
-    pub labels: &'a [((f64, f64), String)],
+    pub labels: &'a [Label],
 }
 
 /// Draws `view` on `area`, the axes scaled equally (the larger extent sets the range).
@@ -286,7 +313,10 @@ pub fn draw_top_view(area: &Area<'_>, view: &TopView<'_>, path: &Path) -> Result
     let (y0, y1) = padded_range(ys);
     let (w_px, h_px) = area.dim_in_pixel();
     // Equal metres per pixel on both axes (the plot area is about the panel less margins).
-    let (pw, ph) = (w_px.saturating_sub(80).max(1) as f64, h_px.saturating_sub(90).max(1) as f64);
+    let (pw, ph) = (
+        w_px.saturating_sub(80).max(1) as f64,
+        h_px.saturating_sub(90).max(1) as f64,
+    );
     let scale = ((x1 - x0) / pw).max((y1 - y0) / ph);
     let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
     let (hw, hh) = (0.5 * scale * pw, 0.5 * scale * ph);
@@ -305,8 +335,11 @@ pub fn draw_top_view(area: &Area<'_>, view: &TopView<'_>, path: &Path) -> Result
         .draw()
         .map_err(&e)?;
     for (line, colour) in view.lines {
-        ctx.draw_series(std::iter::once(PathElement::new(line.clone(), colour.stroke_width(2))))
-            .map_err(&e)?;
+        ctx.draw_series(std::iter::once(PathElement::new(
+            line.clone(),
+            colour.stroke_width(2),
+        )))
+        .map_err(&e)?;
     }
     for g in view.groups {
         let (colour, r) = (g.colour, g.radius);
@@ -322,27 +355,22 @@ pub fn draw_top_view(area: &Area<'_>, view: &TopView<'_>, path: &Path) -> Result
     }))
     .map_err(&e)?;
     if !view.groups.is_empty() {
-        ctx.configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", LABEL_PX))
-            .draw()
-            .map_err(&e)?;
+        draw_legend(&mut ctx, SeriesLabelPosition::UpperRight, path)?;
     }
     Ok(())
 }
 
-/// Writes a caption line at the bottom of `root` (the thesis figure number and what is
-/// shown).
-pub fn draw_footer(root: &Area<'_>, text: &str, path: &Path) -> Result<(), FiguresError> {
-    let (_, h) = root.dim_in_pixel();
-    root.draw(&Text::new(
-        text.to_string(),
-        (12, h as i32 - 24),
+/// Writes `caption` (the thesis figure number and what is shown) into `foot`, the strip at
+/// the bottom of `root`, and writes the PNG.
+pub fn finish(root: &Area<'_>, foot: &Area<'_>, caption: &str, path: &Path) -> Result<(), FiguresError> {
+    let (_, h) = foot.dim_in_pixel();
+    foot.draw(&Text::new(
+        caption.to_string(),
+        (12, h as i32 / 2 - 8),
         ("sans-serif", LABEL_PX).into_font(),
     ))
-    .map_err(draw_error(path))
+    .map_err(draw_error(path))?;
+    root.present().map_err(draw_error(path))
 }
 
 #[cfg(test)]
@@ -352,7 +380,13 @@ mod tests {
 
     #[test]
     fn nan_values_split_a_line_into_runs() {
-        let r = runs(&[(0.0, 1.0), (1.0, f64::NAN), (2.0, 2.0), (3.0, 3.0), (4.0, f64::NAN)]);
+        let r = runs(&[
+            (0.0, 1.0),
+            (1.0, f64::NAN),
+            (2.0, 2.0),
+            (3.0, 3.0),
+            (4.0, f64::NAN),
+        ]);
         assert_eq!(r, vec![vec![(0.0, 1.0)], vec![(2.0, 2.0), (3.0, 3.0)]]);
     }
 

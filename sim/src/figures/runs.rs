@@ -7,11 +7,12 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::error::{FiguresError, draw_error, write_file};
+use super::error::{FiguresError, write_file};
 use super::figure::{Section, Settings};
 use super::maps::SM_THRES;
 use super::plot::{
-    LineChart, Mark, PointGroup, Series, TopView, canvas, draw_footer, draw_lines, draw_top_view, padded_range,
+    Label, LineChart, Mark, PointGroup, Polyline, Series, TopView, canvas, draw_lines, draw_top_view, finish,
+    padded_range,
 };
 use super::style::map_colour;
 use super::trace::{Trace, shipped, trace};
@@ -38,9 +39,7 @@ pub fn run_world(
 
 /// The truth path from above as one point group per triad (shaded by the triad's rank
 /// among those used), robots' paths and start labels, and the walls.
-pub fn top_view_parts(
-    t: &Trace,
-) -> (Vec<PointGroup>, Vec<(Vec<(f64, f64)>, RGBColor)>, Vec<((f64, f64), String)>) {
+pub fn top_view_parts(t: &Trace) -> (Vec<PointGroup>, Vec<Polyline>, Vec<Label>) {
     let mut used: Vec<usize> = t.samples.iter().filter_map(|p| p.triad).collect();
     used.sort_unstable();
     used.dedup();
@@ -74,16 +73,7 @@ pub fn top_view_parts(
             radius: 2,
         });
     }
-    let mut lines: Vec<(Vec<(f64, f64)>, RGBColor)> = t
-        .walls
-        .iter()
-        .map(|w| {
-            (
-                vec![(w.start_m[0], w.start_m[1]), (w.end_m[0], w.end_m[1])],
-                RGBColor(0, 0, 0),
-            )
-        })
-        .collect();
+    let mut lines = wall_lines(t);
     for r in 0..t.robot_ids.len() {
         lines.push((
             t.samples.iter().map(|p| p.robots_m[r]).collect(),
@@ -102,6 +92,19 @@ pub fn top_view_parts(
         })
         .unwrap_or_default();
     (groups, lines, labels)
+}
+
+/// The walls' centrelines as black polylines.
+pub fn wall_lines(t: &Trace) -> Vec<Polyline> {
+    t.walls
+        .iter()
+        .map(|w| {
+            (
+                vec![(w.start_m[0], w.start_m[1]), (w.end_m[0], w.end_m[1])],
+                RGBColor(0, 0, 0),
+            )
+        })
+        .collect()
 }
 
 /// Where each estimator was lost, as marks; losses within 1 % of the run of each other
@@ -232,12 +235,14 @@ pub fn draw_run(path: &Path, t: &Trace, figs: &str) -> Result<(), FiguresError> 
             path,
         )?;
     }
-    draw_footer(
+    finish(
+        &root,
         &foot,
-        &format!("{figs}: {who}, in-process run, recording off; triads by Table 9.1 number, path shaded by triad rank (viridis)"),
+        &format!(
+            "{figs}: {who}, in-process run, recording off; triads by Table 9.1 number, path shaded by triad rank (viridis)"
+        ),
         path,
-    )?;
-    root.present().map_err(draw_error(path))
+    )
 }
 
 /// The per-estimator table of a run.
@@ -295,7 +300,11 @@ fn follows_order(seq: &[usize], order: &[usize]) -> bool {
 pub fn make_linear_five(settings: &Settings) -> Result<Section, FiguresError> {
     let name = "sec_9_1_linear_five";
     let t = run_world(settings, "linear_five.toml", &[], name)?;
-    draw_run(&settings.path(&format!("{name}.png")), &t, "Sec. 9.1, Figs 9.2-9.5")?;
+    draw_run(
+        &settings.path(&format!("{name}.png")),
+        &t,
+        "Sec. 9.1, Figs 9.2-9.5",
+    )?;
     let order = [1, 7, 10, 2, 4, 3, 8, 9, 6, 5];
     let seq = switches(&t);
     let forward = follows_order(&seq, &order);
@@ -323,7 +332,11 @@ pub fn make_linear_five(settings: &Settings) -> Result<Section, FiguresError> {
          PF: **{}** (mean step change of the 3D error {r_ekf:.5} m against {r_pf:.5} m).",
         if forward { "reproduced" } else { "differs" },
         if forward { "visit" } else { "do not visit" },
-        if ekf.max_error_m <= 0.1 { "reproduced" } else { "differs" },
+        if ekf.max_error_m <= 0.1 {
+            "reproduced"
+        } else {
+            "differs"
+        },
         ekf.max_error_m,
         ekf.rmse_m.xyz,
         smaller_verdict(r_ekf, r_pf),
@@ -339,8 +352,14 @@ pub fn make_linear_five(settings: &Settings) -> Result<Section, FiguresError> {
 pub fn make_circle_moving(settings: &Settings) -> Result<Section, FiguresError> {
     let name = "sec_9_2_circle_moving";
     let t = run_world(settings, "circle_moving.toml", &[], name)?;
-    draw_run(&settings.path(&format!("{name}.png")), &t, "Sec. 9.2, Figs 9.8-9.10")?;
-    let laps: Vec<Vec<usize>> = (0..3).map(|k| t.triad_sequence(25.0 * k as f64, 25.0 * (k + 1) as f64)).collect();
+    draw_run(
+        &settings.path(&format!("{name}.png")),
+        &t,
+        "Sec. 9.2, Figs 9.8-9.10",
+    )?;
+    let laps: Vec<Vec<usize>> = (0..3)
+        .map(|k| t.triad_sequence(25.0 * k as f64, 25.0 * (k + 1) as f64))
+        .collect();
     let mut body = format!(
         "Thesis: line 1658, the triads listed as {{4, 6, 3, 1}}; Fig. 9.9 (line 1668) \"the \
          formation selected is repeated each time the UAV makes a turn\"; Fig. 9.10 (line \
@@ -362,7 +381,11 @@ pub fn make_circle_moving(settings: &Settings) -> Result<Section, FiguresError> 
         "\n**Verdicts.** Repeated each lap: **{}** (laps 2 and 3 {}). EKF better than PF: \
          **{}** (RMSE 3D {:.3} m against {:.3} m).",
         if repeated { "reproduced" } else { "differs" },
-        if repeated { "use the same sequence" } else { "use different sequences" },
+        if repeated {
+            "use the same sequence"
+        } else {
+            "use different sequences"
+        },
         smaller_verdict(ekf.rmse_m.xyz, pf.rmse_m.xyz),
         ekf.rmse_m.xyz,
         pf.rmse_m.xyz
@@ -377,7 +400,11 @@ pub fn make_circle_moving(settings: &Settings) -> Result<Section, FiguresError> 
 pub fn make_rt_circle(settings: &Settings) -> Result<Section, FiguresError> {
     let name = "ch10_rt_circle";
     let t = run_world(settings, "rt_circle.toml", &[], name)?;
-    draw_run(&settings.path(&format!("{name}.png")), &t, "Sec. 10.2, Figs 10.5-10.7")?;
+    draw_run(
+        &settings.path(&format!("{name}.png")),
+        &t,
+        "Sec. 10.2, Figs 10.5-10.7",
+    )?;
     let mut body = format!(
         "Thesis: Fig. 10.7 (line 1783) \"as expected the errors are bigger in the z \
          direction\"; line 1780 \"in the z direction the PF outperforms the EKF\".\n\n\
@@ -424,8 +451,16 @@ pub fn make_rt_square(settings: &Settings) -> Result<Section, FiguresError> {
         || run_world(settings, "rt_square_lrf.toml", &[], "ch10_rt_square_lrf"),
     );
     let (a, b) = (a?, b?);
-    draw_run(&settings.path("ch10_rt_square.png"), &a, "Sec. 10.3, Figs 10.9-10.11")?;
-    draw_run(&settings.path("ch10_rt_square_lrf.png"), &b, "Sec. 10.3 with the LRF (not in the thesis)")?;
+    draw_run(
+        &settings.path("ch10_rt_square.png"),
+        &a,
+        "Sec. 10.3, Figs 10.9-10.11",
+    )?;
+    draw_run(
+        &settings.path("ch10_rt_square_lrf.png"),
+        &b,
+        "Sec. 10.3 with the LRF (not in the thesis)",
+    )?;
     let mut body = String::from(
         "Thesis: line 1802 \"tracking is maintained as long as three minutes without improving \
          the uncertainty in the OWMR\", \"the PF is more robust tracking the sensed signal\"; \
@@ -436,7 +471,13 @@ pub fn make_rt_square(settings: &Settings) -> Result<Section, FiguresError> {
          Data: [ch10_rt_square.csv](ch10_rt_square.csv), [ch10_rt_square_lrf.csv](ch10_rt_square_lrf.csv).\n\n",
     );
     for t in [&a, &b] {
-        let _ = writeln!(body, "{} ({:.0} s):\n\n{}", t.world, t.summary.sim_time_s, estimator_table(t));
+        let _ = writeln!(
+            body,
+            "{} ({:.0} s):\n\n{}",
+            t.world,
+            t.summary.sim_time_s,
+            estimator_table(t)
+        );
     }
     let lost = |t: &Trace, n: &str| est(t, n).and_then(|e| e.lost_at_s);
     let (ekf, pf) = (lost(&a, "ekf"), lost(&a, "pf"));

@@ -10,7 +10,7 @@ use worlds::{Bound, Sweep, World};
 
 use super::error::{FiguresError, draw_error, write_file};
 use super::figure::{Section, Settings};
-use super::plot::{canvas, draw_footer, padded_range};
+use super::plot::{canvas, draw_legend, finish, padded_range};
 use super::style::{LABEL_PX, TITLE_PX, csv_number, line_colour};
 use super::trace::trace;
 
@@ -18,7 +18,10 @@ use super::trace::trace;
 pub const CLAIMS: [(&str, &str); 6] = [
     ("claims_linear_five.toml", "EKF 3D RMSE <= 0.10 m"),
     ("claims_circle_moving.toml", "EKF within 0.5 m all run"),
-    ("claims_corridor_turn.toml", "with formation control >= 95 % of steps solvable"),
+    (
+        "claims_corridor_turn.toml",
+        "with formation control >= 95 % of steps solvable",
+    ),
     ("claims_rt_circle.toml", "EKF 3D RMSE <= 0.15 m"),
     ("claims_rt_square.toml", "EKF lost, not before 60 s"),
     ("claims_rt_square_lrf.toml", "EKF within 0.5 m all run"),
@@ -64,9 +67,12 @@ pub fn make(settings: &Settings) -> Result<Section, FiguresError> {
     let mut claims = Vec::new();
     for (file, name) in CLAIMS {
         let sweep = Sweep::from_file(dir.join(file))?;
-        let claim = sweep.claims.iter().find(|c| c.name == name).cloned().ok_or_else(|| {
-            FiguresError::NoMrl(format!("{file} has no claim '{name}'"))
-        })?;
+        let claim = sweep
+            .claims
+            .iter()
+            .find(|c| c.name == name)
+            .cloned()
+            .ok_or_else(|| FiguresError::NoMrl(format!("{file} has no claim '{name}'")))?;
         let world = World::from_file_with(&sweep.world, &sweep.set)?;
         for &seed in sweep.seeds.iter().take(settings.seeds as usize) {
             jobs.push((claims.len(), seed));
@@ -80,7 +86,11 @@ pub fn make(settings: &Settings) -> Result<Section, FiguresError> {
             let mut w = world.clone();
             w.settings.seed = seed;
             let t = trace(&w, 1)?;
-            Ok((c, seed, metric_value(&t.summary, &claim.metric).unwrap_or(f64::NAN)))
+            Ok((
+                c,
+                seed,
+                metric_value(&t.summary, &claim.metric).unwrap_or(f64::NAN),
+            ))
         })
         .collect::<Result<_, FiguresError>>()?;
     let runs: Vec<ClaimRuns> = claims
@@ -140,7 +150,11 @@ pub fn make(settings: &Settings) -> Result<Section, FiguresError> {
             v[v.len() - 1],
             r.values.len(),
             r.in_fraction,
-            if share >= r.in_fraction { "holds" } else { "does not hold" }
+            if share >= r.in_fraction {
+                "holds"
+            } else {
+                "does not hold"
+            }
         );
     }
     Ok(Section {
@@ -197,8 +211,11 @@ fn draw(settings: &Settings, name: &str, runs: &[ClaimRuns]) -> Result<(), Figur
                 PathElement::new(vec![(0.7, q2), (1.3, q2)], ink.stroke_width(3)),
             ])
             .map_err(&e)?;
-            ctx.draw_series(std::iter::once(Rectangle::new([(0.7, q1), (1.3, q3)], ink.stroke_width(2))))
-                .map_err(&e)?;
+            ctx.draw_series(std::iter::once(Rectangle::new(
+                [(0.7, q1), (1.3, q3)],
+                ink.stroke_width(2),
+            )))
+            .map_err(&e)?;
         }
         ctx.draw_series(
             r.values
@@ -218,20 +235,14 @@ fn draw(settings: &Settings, name: &str, runs: &[ClaimRuns]) -> Result<(), Figur
         .map_err(&e)?
         .label(format!("bound: {kind} {bound} in {} of runs", r.in_fraction))
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], line_colour(2).stroke_width(3)));
-        ctx.configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", LABEL_PX))
-            .draw()
-            .map_err(&e)?;
+        draw_legend(&mut ctx, SeriesLabelPosition::UpperRight, &path)?;
     }
-    draw_footer(
+    finish(
+        &root,
         &foot,
         "Statistics: each world's headline claim over held-out seeds (box: quartiles, whiskers: min-max, dots: runs), the claim's bound in red",
         &path,
-    )?;
-    root.present().map_err(&e)
+    )
 }
 
 #[cfg(test)]

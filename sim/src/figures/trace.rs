@@ -5,7 +5,7 @@
 use std::fmt::Write as _;
 
 use nalgebra::Vector3;
-use worlds::{Override, World, WallSegment};
+use worlds::{Override, WallSegment, World};
 
 use super::error::FiguresError;
 use super::style::csv_number;
@@ -62,7 +62,11 @@ pub fn shipped(file: &str, overrides: &[(&str, &str)]) -> Result<World, FiguresE
         .iter()
         .map(|(k, v)| Override::new(k, v, format!("mrl figures: {k}={v}")))
         .collect::<Result<Vec<_>, _>>()?;
-    Ok(World::from_str_with(&text, &path.display().to_string(), &overrides)?)
+    Ok(World::from_str_with(
+        &text,
+        &path.display().to_string(),
+        &overrides,
+    )?)
 }
 
 /// Runs `world` for its duration (the steps `mrl run` takes) and keeps about `max_samples`
@@ -104,7 +108,11 @@ pub fn trace(world: &World, max_samples: usize) -> Result<Trace, FiguresError> {
             errors_m: out
                 .estimators
                 .iter()
-                .map(|e| e.estimate.as_ref().map_or(nan3, |est| (est.position - truth_m).into()))
+                .map(|e| {
+                    e.estimate
+                        .as_ref()
+                        .map_or(nan3, |est| (est.position - truth_m).into())
+                })
                 .collect(),
             sigmas_m: out
                 .estimators
@@ -219,6 +227,10 @@ impl Trace {
             .map(|w| (w[1] - w[0]).abs())
             .filter(|d| d.is_finite())
             .collect();
-        if diffs.is_empty() { f64::NAN } else { diffs.iter().sum::<f64>() / diffs.len() as f64 }
+        if diffs.is_empty() {
+            f64::NAN
+        } else {
+            diffs.iter().sum::<f64>() / diffs.len() as f64
+        }
     }
 }

@@ -4,7 +4,6 @@
 //! values; without axes, each main metric per seed.
 
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -13,10 +12,6 @@ use super::aggregate::Stats;
 use super::error::CollectError;
 use super::flatten::LeafValue;
 use super::plan::{AxisType, SweepPlan, display_json};
-
-/// The shipped font, registered as "sans-serif" (plotters' ab_glyph backend has no system
-/// fonts).
-static FONT: &[u8] = include_bytes!("../../../assets/DejaVuSans.ttf");
 
 /// The folder of the plots inside a sweep folder.
 pub const PLOTS_DIR: &str = "plots";
@@ -139,12 +134,9 @@ pub fn sanitize(key: &str) -> String {
         .collect()
 }
 
-/// Registers the shipped font once.
+/// Registers the shipped font once ([`crate::figures::register_font`]).
 fn register_font(path: &Path) -> Result<(), CollectError> {
-    static DONE: OnceLock<bool> = OnceLock::new();
-    let ok =
-        *DONE.get_or_init(|| plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_ok());
-    if ok {
+    if crate::figures::register_font() {
         Ok(())
     } else {
         Err(CollectError::Plot {

@@ -242,3 +242,73 @@ fn circle_moving_lap_sequences_in_figures_md_are_the_csvs() {
         assert!(md.contains(&row), "FIGURES.md lacks {row}, computed from the CSV");
     }
 }
+
+/// The committed snapshot `docs/figures/` (written by `mrl figures`, see the README).
+fn snapshot() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/figures")
+}
+
+/// Table 7.1's ratio of the mean times of two columns of a `table_7_1.csv`.
+fn table_ratio(dir: &Path, num: (&str, &str), den: &str) -> f64 {
+    let (header, rows) = csv(dir, "table_7_1.csv");
+    let (m, d, t) = (
+        column(&header, "method"),
+        column(&header, "draws"),
+        column(&header, "mean_s_per_point"),
+    );
+    let mean = |method: &str, draws: &str| {
+        let v: Vec<f64> = rows
+            .iter()
+            .filter(|r| r[m] == method && r[d] == draws)
+            .map(|r| r[t].parse().unwrap())
+            .collect();
+        v.iter().sum::<f64>() / v.len() as f64
+    };
+    mean(num.0, num.1) / mean(den, "0")
+}
+
+#[test]
+fn readme_numbers_are_the_committed_snapshot_csvs() {
+    let dir = snapshot();
+    let readme = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../README.md")).unwrap();
+    let snapshot_md = read(&dir, "FIGURES.md");
+    for (draws, thesis) in [("50", "51.5x"), ("1000", "1122.8x")] {
+        let r = table_ratio(&dir, ("pairwise-mc", draws), "pairwise");
+        let text = format!("{r:.1}x");
+        assert!(
+            readme.contains(&text),
+            "README lacks {text} (pairwise-mc {draws} / pairwise of docs/figures/table_7_1.csv)"
+        );
+        let row = format!("| pairwise-mc {draws} / pairwise | {text} | {thesis} |");
+        assert!(snapshot_md.contains(&row), "docs/figures/FIGURES.md lacks {row}");
+    }
+    let (header, rows) = csv(&dir, "fig_7_20_to_7_22_shares.csv");
+    for col in [
+        "pairwise_vs_sigma_p",
+        "pairwise_vs_sigma_l",
+        "exact_vs_sigma_p",
+        "exact_vs_sigma_l",
+    ] {
+        let c = column(&header, col);
+        let v: Vec<f64> = rows.iter().map(|r| r[c].parse().unwrap()).collect();
+        let span = v.iter().copied().fold(f64::MIN, f64::max) - v.iter().copied().fold(f64::MAX, f64::min);
+        let text = format!("moves by {span:.4}");
+        let alt = format!("({span:.4} and");
+        let alt2 = format!("and {span:.4} with");
+        let alt3 = format!("by {span:.4} as");
+        assert!(
+            [text, alt, alt2, alt3]
+                .iter()
+                .any(|t| readme.contains(t.as_str())),
+            "README lacks the span {span:.4} of {col} (docs/figures/fig_7_20_to_7_22_shares.csv)"
+        );
+    }
+    for png in ["fig_7_20_to_7_22.png", "sec_9_3_corridor_turn.png"] {
+        assert!(
+            readme.contains(&format!("docs/figures/{png}")),
+            "README does not show {png}"
+        );
+        let img = image::open(dir.join(png)).unwrap();
+        assert!(img.width() >= 1000, "{png}: {} px wide", img.width());
+    }
+}

@@ -24,8 +24,9 @@ pub struct FiguresArgs {
     /// fig_7_17_to_7_19, fig_7_20_to_7_22, ...
     #[arg(long, value_name = "NAME")]
     pub only: Vec<String>,
-    /// Seeds per world of the statistics figure.
-    #[arg(long, default_value_t = 5)]
+    /// Seeds per world of the statistics figure (the first of each claims sweep's held-out
+    /// seeds); 3 keeps the whole command within a few minutes on two cores.
+    #[arg(long, default_value_t = 3)]
     pub seeds: u32,
     /// No progress bar.
     #[arg(long)]

@@ -8,7 +8,7 @@
 use std::path::{Path, PathBuf};
 
 use rerun::blueprint::{
-    Blueprint, ContainerLike, Horizontal, Spatial3DView, TextLogView, TimeSeriesView, Vertical,
+    Blueprint, ContainerLike, Horizontal, Spatial3DView, Tabs, TextLogView, TimeSeriesView, Vertical,
 };
 use rerun::components::{Colormap, FillMode};
 use rerun::{
@@ -177,13 +177,41 @@ impl RerunConfig {
     }
 }
 
-/// The layout sent with every recording: the 3D view on the left, the time series above the
-/// event log on the right.
+/// The estimators whose error series get a view of their own in [`blueprint`]: the names
+/// the MRL node gives its three estimators (`sim::mrl::EstimatorKind::name`). A run without
+/// one of them leaves its tab empty.
+pub const BLUEPRINT_ESTIMATORS: [&str; 3] = ["ekf", "pf", "range_ekf"];
+
+/// The layout sent with every recording: the 3D view on the left; on the right, one plot per
+/// quantity so that no axis mixes units: each estimator's error per axis (a tab each), the
+/// NEES of all estimators, DOP with the solvability at the UAV, the triad in use, and the
+/// event log.
 pub fn blueprint() -> Blueprint {
     let view3d: ContainerLike = Spatial3DView::new("scene").with_origin("/world").into();
-    let series: ContainerLike = TimeSeriesView::new("metrics").with_origin("/metrics").into();
+    let errors: Vec<ContainerLike> = BLUEPRINT_ESTIMATORS
+        .iter()
+        .map(|name| {
+            TimeSeriesView::new(format!("{name} error per axis [m]"))
+                .with_origin(format!("/metrics/error_m/{name}"))
+                .into()
+        })
+        .collect();
+    let errors: ContainerLike = Tabs::new(errors).into();
+    let nees: ContainerLike = TimeSeriesView::new("NEES").with_origin("/metrics/nees").into();
+    let dop: ContainerLike = TimeSeriesView::new("DOP and solvability at the UAV")
+        .with_origin("/metrics")
+        .with_contents([
+            format!("+ /{}", entity::DOP),
+            format!("+ /{}", entity::SOLVABILITY_VALUE),
+        ])
+        .into();
+    let triad: ContainerLike = TimeSeriesView::new("triad in use (Table 9.1 number)")
+        .with_origin(format!("/{}", entity::TRIAD_NUMBER))
+        .into();
     let log: ContainerLike = TextLogView::new("events").with_origin("/events").into();
-    let right: ContainerLike = Vertical::new([series, log]).with_row_shares([0.7, 0.3]).into();
+    let right: ContainerLike = Vertical::new([errors, nees, dop, triad, log])
+        .with_row_shares([0.3, 0.2, 0.2, 0.15, 0.15])
+        .into();
     Blueprint::new(Horizontal::new([view3d, right]).with_column_shares([0.6, 0.4]))
 }
 

@@ -87,11 +87,9 @@ fn rrd_decodes_with_rerun_and_holds_the_expected_entities() {
         .iter()
         .filter(|e| e.starts_with("view/") && !e.contains("/ViewContents"))
         .count();
-    assert!(
-        views >= 3,
-        "{views} views in blueprint {:?}",
-        c.blueprint_entities
-    );
+    // The 3D scene, an error plot per estimator (three), NEES, DOP with solvability, the
+    // triad, the event log: one unit per plot.
+    assert_eq!(views, 8, "{views} views in blueprint {:?}", c.blueprint_entities);
     std::fs::remove_file(&path).ok();
 }
 

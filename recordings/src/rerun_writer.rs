@@ -8,7 +8,8 @@
 use std::path::{Path, PathBuf};
 
 use rerun::blueprint::{
-    Blueprint, ContainerLike, Horizontal, Spatial3DView, Tabs, TextLogView, TimeSeriesView, Vertical,
+    Blueprint, ContainerLike, Horizontal, Spatial3DView, Tabs, TextLogView, TimePanel, TimeSeriesView,
+    Vertical,
 };
 use rerun::components::{Colormap, FillMode};
 use rerun::{
@@ -185,7 +186,8 @@ pub const BLUEPRINT_ESTIMATORS: [&str; 3] = ["ekf", "pf", "range_ekf"];
 /// The layout sent with every recording: the 3D view on the left; on the right, one plot per
 /// quantity so that no axis mixes units: each estimator's error per axis (a tab each), the
 /// NEES of all estimators, DOP with the solvability at the UAV, the triad in use, and the
-/// event log.
+/// event log. The time panel opens on `sim_time`, the timeline the time series are logged on
+/// (on `step` they would show nothing).
 pub fn blueprint() -> Blueprint {
     let view3d: ContainerLike = Spatial3DView::new("scene").with_origin("/world").into();
     let errors: Vec<ContainerLike> = BLUEPRINT_ESTIMATORS
@@ -213,6 +215,7 @@ pub fn blueprint() -> Blueprint {
         .with_row_shares([0.3, 0.2, 0.2, 0.15, 0.15])
         .into();
     Blueprint::new(Horizontal::new([view3d, right]).with_column_shares([0.6, 0.4]))
+        .with_time_panel(TimePanel::new().with_timeline("sim_time"))
 }
 
 /// Writes one run to Rerun. Create with [`RerunWriter::create`], feed frames through

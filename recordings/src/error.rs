@@ -31,6 +31,16 @@ pub enum RecordingError {
         reason: String,
     },
 
+    /// A CRC of the file does not match its bytes, or its record framing is broken: the file
+    /// was damaged after it was written. [`crate::McapReader::salvage_only`] reads the rest.
+    #[error("{path}: damaged {damage}")]
+    Damaged {
+        /// The file.
+        path: PathBuf,
+        /// The first damaged part, in file order, and what did not match.
+        damage: crate::mcap_integrity::Damage,
+    },
+
     /// A well-formed MCAP that this crate did not write (no `/mrl/header` channel with the
     /// `mrl.RunHeader` schema, or another library in its header record).
     #[error("{path} is an MCAP file but not an mrl recording: {reason}")]

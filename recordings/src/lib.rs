@@ -12,6 +12,7 @@ pub mod codec;
 pub mod error;
 pub mod frames;
 pub mod geometry;
+pub mod mcap_integrity;
 pub mod mcap_reader;
 pub mod mcap_writer;
 pub mod recorder;
@@ -30,9 +31,10 @@ pub use frames::{
     RobotEstimateFrame, RobotInfo, RobotMetrics, RunHeader, SolvabilitySliceFrame, TriadChoice, TruthFrame,
     UpdateOutcome, UpdateReportRecord, Vec3, WallInfo,
 };
+pub use mcap_integrity::{Damage, DamagedPart};
 pub use mcap_reader::{
-    ChannelSummary, McapReader, McapSummary, Recording, Records, decode_every_message, summary,
-    summary_from_bytes,
+    ChannelSummary, McapReader, McapSummary, Recording, Records, SalvageReport, Salvaged,
+    decode_every_message, summary, summary_from_bytes,
 };
 pub use mcap_writer::{ChunkGroup, McapConfig, McapWriter};
 pub use recorder::{Recorder, RecorderConfig, run_stem};

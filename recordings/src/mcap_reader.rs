@@ -10,6 +10,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use foxglove::Decode;
 use foxglove::schemas::{
@@ -23,6 +24,7 @@ use crate::frames::{
     CameraRangeFrame, FormationFrame, LaserScanFrame, LogEvent, LogLevel, MetricsFrame, MrlInputsFrame,
     MrlStepFrame, RobotEstimateFrame, RunHeader, SolvabilitySliceFrame, TruthFrame,
 };
+use crate::mcap_integrity::{self, ChunkRef, Damage, DamagedPart};
 use crate::records::Record;
 
 /// Everything a recording holds, in the order it was written.
@@ -172,7 +174,7 @@ impl McapReader {
     ) -> Result<Recording, RecordingError> {
         let path = name.as_ref().to_path_buf();
         let summary = checked_summary(bytes, &path)?;
-        check_library(&summary, &path)?;
+        check_library(&summary.library, &path)?;
         if summary.channel(topic::HEADER).map(|c| c.schema_name.as_str()) != Some(schema_name::RUN_HEADER) {
             return Err(RecordingError::ForeignMcap {
                 path,
@@ -203,11 +205,8 @@ pub fn decode_every_message(path: impl AsRef<Path>) -> Result<BTreeMap<String, u
     let path = path.as_ref();
     let bytes = std::fs::read(path).map_err(|e| RecordingError::io(path, e))?;
     let summary = checked_summary(&bytes, path)?;
-    check_library(&summary, path)?;
-    let stream = mcap::MessageStream::new(&bytes).map_err(|e| RecordingError::Truncated {
-        path: path.to_path_buf(),
-        reason: e.to_string(),
-    })?;
+    check_library(&summary.library, path)?;
+    let stream = message_stream(&bytes, path)?;
     let mut counts: BTreeMap<String, u64> = BTreeMap::new();
     for m in stream {
         let m = m.map_err(|e| RecordingError::Truncated {
@@ -267,6 +266,7 @@ fn checked_summary(bytes: &[u8], path: &Path) -> Result<McapSummary, RecordingEr
     if !bytes.ends_with(mcap::MAGIC) || bytes.len() < 2 * mcap::MAGIC.len() {
         return Err(truncated("the end magic is missing".into()));
     }
+    check_integrity(bytes, path)?;
     let summary = mcap::Summary::read(bytes)
         .map_err(|e| truncated(e.to_string()))?
         .ok_or_else(|| RecordingError::ForeignMcap {
@@ -314,6 +314,29 @@ fn checked_summary(bytes: &[u8], path: &Path) -> Result<McapSummary, RecordingEr
     })
 }
 
+/// Refuses a file whose CRCs or record framing show damage, naming the first damaged part.
+/// When the writer wrote the data section's CRC and it holds (one CRC-32 pass over the file)
+/// and the summary's holds, the file is as written; otherwise every chunk is decompressed to
+/// find the damage (or to check the chunks' own CRCs when there is no data section CRC).
+fn check_integrity(bytes: &[u8], path: &Path) -> Result<(), RecordingError> {
+    let layout = mcap_integrity::layout(bytes);
+    let data_crc_written = layout.data_end.is_some_and(|(_, crc)| crc != 0);
+    let sound = layout.broken.is_none()
+        && data_crc_written
+        && mcap_integrity::check_data_crc(bytes, &layout).is_none()
+        && mcap_integrity::check_summary_crc(bytes).is_ok();
+    if sound {
+        return Ok(());
+    }
+    match mcap_integrity::damages(bytes).into_iter().next() {
+        Some(damage) => Err(RecordingError::Damaged {
+            path: path.to_path_buf(),
+            damage,
+        }),
+        None => Ok(()),
+    }
+}
+
 /// The header record's profile and library.
 fn header_record(bytes: &[u8]) -> Result<(String, String), String> {
     let mut records = mcap::read::LinearReader::new(bytes).map_err(|e| e.to_string())?;
@@ -325,16 +348,16 @@ fn header_record(bytes: &[u8]) -> Result<(String, String), String> {
     }
 }
 
-fn check_library(summary: &McapSummary, path: &Path) -> Result<(), RecordingError> {
+/// Refuses a file whose header's `library` is not this crate's, or of another format version.
+fn check_library(library: &str, path: &Path) -> Result<(), RecordingError> {
     let foreign = || RecordingError::ForeignMcap {
         path: path.to_path_buf(),
-        reason: format!("written by {:?}, not by mrl-recordings", summary.library),
+        reason: format!("written by {library:?}, not by mrl-recordings"),
     };
-    if !summary.library.starts_with("mrl-recordings/") {
+    if !library.starts_with("mrl-recordings/") {
         return Err(foreign());
     }
-    let version = summary
-        .library
+    let version = library
         .rsplit_once(" format ")
         .and_then(|(_, v)| v.parse::<u32>().ok())
         .ok_or_else(foreign)?;
@@ -472,90 +495,190 @@ fn decode_one(
 }
 
 /// Every message in file order, decoding the chunks in parallel (rayon) when the summary
-/// indexes them all; otherwise, or if anything fails, the sequential reader (whose errors
-/// name the message's index on its channel).
+/// indexes them all; otherwise, or if a message does not decode, the sequential reader (whose
+/// errors name the message's index on its channel). A chunk whose CRC does not match is an
+/// error naming it.
 fn decode_all(bytes: &[u8], path: &Path, kinds: &[Records]) -> Result<Recording, RecordingError> {
-    decode_chunks_in_parallel(bytes, kinds).map_or_else(|| decode_sequentially(bytes, path, kinds), Ok)
+    match decode_chunks_in_parallel(bytes, kinds) {
+        Ok(Some(rec)) => Ok(rec),
+        Ok(None) => decode_sequentially(bytes, path, kinds),
+        Err(damage) => Err(RecordingError::Damaged {
+            path: path.to_path_buf(),
+            damage,
+        }),
+    }
 }
 
-fn decode_chunks_in_parallel(bytes: &[u8], kinds: &[Records]) -> Option<Recording> {
-    let summary = mcap::Summary::read(bytes).ok()??;
-    let wanted_channels: BTreeSet<u16> = summary
-        .channels
+/// What one chunk decoded to: its records, the run header if it held it, and how many
+/// messages of the wanted channels it held.
+struct Part {
+    rec: Recording,
+    header: Option<RunHeader>,
+    count: u64,
+}
+
+/// Why a chunk gave no [`Part`].
+enum ChunkFailure {
+    /// Its CRC does not match, or it does not decompress or parse.
+    Damaged(Damage),
+    /// Its CRC holds but a message does not decode.
+    Decode(RecordingError),
+}
+
+/// Decodes the messages of `chunk` on the `wanted` channels (looked up in `channels`).
+/// Messages are decoded as the chunk decompresses; its CRC is checked at its end, so a chunk
+/// that fails it gives [`ChunkFailure::Damaged`] even if a message failed to decode first.
+fn decode_chunk(
+    bytes: &[u8],
+    chunk: &ChunkRef,
+    channels: &Channels,
+    wanted: &BTreeSet<u16>,
+    kinds: &[Records],
+) -> Result<Part, ChunkFailure> {
+    let damaged = |reason: String| {
+        ChunkFailure::Damaged(Damage {
+            part: chunk.part(),
+            reason,
+        })
+    };
+    let mut part = Part {
+        rec: empty_recording(),
+        header: None,
+        count: 0,
+    };
+    let mut undecodable = None;
+    for record in chunk.records(bytes).map_err(damaged)? {
+        let record = record.map_err(|e| damaged(e.to_string()))?;
+        let mcap::records::Record::Message { header, data } = record else {
+            continue;
+        };
+        if undecodable.is_some() || !wanted.contains(&header.channel_id) {
+            continue;
+        }
+        let Some(channel) = channels.get(&header.channel_id) else {
+            continue;
+        };
+        let m = mcap::Message {
+            channel: Arc::clone(channel),
+            sequence: header.sequence,
+            log_time: header.log_time,
+            publish_time: header.publish_time,
+            data,
+        };
+        match decode_one(&m, 0, kinds, &mut part.rec, &mut part.header) {
+            Ok(()) => part.count += 1,
+            Err(e) => undecodable = Some(e),
+        }
+    }
+    match undecodable {
+        Some(e) => Err(ChunkFailure::Decode(e)),
+        None => Ok(part),
+    }
+}
+
+/// Joins the chunks' parts in file order; `Err` when no part or more than one holds a run
+/// header.
+fn merge(parts: Vec<Part>) -> Result<Recording, &'static str> {
+    let mut rec = empty_recording();
+    let mut header = None;
+    for part in parts {
+        if part.header.is_some() {
+            if header.is_some() {
+                return Err("a second run header");
+            }
+            header = part.header;
+        }
+        let p = part.rec;
+        rec.truth.extend(p.truth);
+        rec.robot_estimates.extend(p.robot_estimates);
+        rec.laser_scans.extend(p.laser_scans);
+        rec.camera_ranges.extend(p.camera_ranges);
+        rec.mrl_steps.extend(p.mrl_steps);
+        rec.mrl_inputs.extend(p.mrl_inputs);
+        rec.metrics.extend(p.metrics);
+        rec.formation.extend(p.formation);
+        rec.solvability.extend(p.solvability);
+        rec.events.extend(p.events);
+    }
+    rec.header = header.ok_or("no run header")?;
+    Ok(rec)
+}
+
+/// The ids of the channels a reader of `kinds` decodes.
+fn wanted_ids(channels: &Channels, kinds: &[Records]) -> BTreeSet<u16> {
+    channels
         .iter()
         .filter(|(_, c)| wanted(c, kinds))
         .map(|(&id, _)| id)
+        .collect()
+}
+
+/// `Ok(None)`: read the file in order instead (no summary, messages outside chunks, a second
+/// header, a message that does not decode).
+fn decode_chunks_in_parallel(bytes: &[u8], kinds: &[Records]) -> Result<Option<Recording>, Damage> {
+    let Some(summary) = mcap::Summary::read(bytes).ok().flatten() else {
+        return Ok(None);
+    };
+    let channels: Channels = summary
+        .channels
+        .iter()
+        .map(|(&id, c)| (id, Arc::clone(c)))
         .collect();
+    let wanted_channels = wanted_ids(&channels, kinds);
+    let layout = mcap_integrity::layout(bytes);
+    let indexes: BTreeMap<u64, &mcap::records::ChunkIndex> = summary
+        .chunk_indexes
+        .iter()
+        .map(|c| (c.chunk_start_offset, c))
+        .collect();
+    if indexes.len() != layout.chunks.len() {
+        return Ok(None);
+    }
     // A chunk whose message index lists none of the wanted channels is not decompressed (the
     // writer keeps the replay inputs, the step records and the views in chunks of their own;
     // see `McapWriter`). A chunk without message indexes is read.
-    let mut chunks: Vec<&mcap::records::ChunkIndex> = summary
-        .chunk_indexes
+    let chunks: Vec<&ChunkRef> = layout
+        .chunks
         .iter()
         .filter(|c| {
-            c.message_index_offsets.is_empty()
-                || c.message_index_offsets
-                    .keys()
-                    .any(|id| wanted_channels.contains(id))
+            indexes.get(&(c.offset as u64)).is_none_or(|i| {
+                i.message_index_offsets.is_empty()
+                    || i.message_index_offsets
+                        .keys()
+                        .any(|id| wanted_channels.contains(id))
+            })
         })
         .collect();
-    chunks.sort_by_key(|c| c.chunk_start_offset);
-    let parts: Vec<(Recording, Option<RunHeader>, u64)> = chunks
+    let parts: Vec<Result<Part, ChunkFailure>> = chunks
         .par_iter()
-        .map(|index| {
-            let mut rec = empty_recording();
-            let mut header = None;
-            let mut count = 0u64;
-            for m in summary.stream_chunk(bytes, index).ok()? {
-                let m = m.ok()?;
-                if wanted_channels.contains(&m.channel.id) {
-                    decode_one(&m, 0, kinds, &mut rec, &mut header).ok()?;
-                    count += 1;
-                }
-            }
-            Some((rec, header, count))
-        })
-        .collect::<Option<_>>()?;
-    let counts = &summary.stats.as_ref()?.channel_message_counts;
+        .map(|c| decode_chunk(bytes, c, &channels, &wanted_channels, kinds))
+        .collect();
+    let mut ok = Vec::with_capacity(parts.len());
+    for part in parts {
+        match part {
+            Ok(p) => ok.push(p),
+            Err(ChunkFailure::Damaged(d)) => return Err(d),
+            Err(ChunkFailure::Decode(_)) => return Ok(None),
+        }
+    }
+    let Some(stats) = summary.stats.as_ref() else {
+        return Ok(None);
+    };
     let expected: u64 = wanted_channels
         .iter()
-        .map(|id| counts.get(id).copied().unwrap_or(0))
+        .map(|id| stats.channel_message_counts.get(id).copied().unwrap_or(0))
         .sum();
-    if parts.iter().map(|p| p.2).sum::<u64>() != expected {
-        return None; // messages outside chunks: read the file in order instead
+    if ok.iter().map(|p| p.count).sum::<u64>() != expected {
+        return Ok(None); // messages outside chunks: read the file in order instead
     }
-    let mut rec = empty_recording();
-    let mut header = None;
-    for (part, part_header, _) in parts {
-        if part_header.is_some() {
-            if header.is_some() {
-                return None; // a second header: let the sequential reader say so
-            }
-            header = part_header;
-        }
-        rec.truth.extend(part.truth);
-        rec.robot_estimates.extend(part.robot_estimates);
-        rec.laser_scans.extend(part.laser_scans);
-        rec.camera_ranges.extend(part.camera_ranges);
-        rec.mrl_steps.extend(part.mrl_steps);
-        rec.mrl_inputs.extend(part.mrl_inputs);
-        rec.metrics.extend(part.metrics);
-        rec.formation.extend(part.formation);
-        rec.solvability.extend(part.solvability);
-        rec.events.extend(part.events);
-    }
-    rec.header = header?;
-    Some(rec)
+    Ok(merge(ok).ok())
 }
 
 fn decode_sequentially(bytes: &[u8], path: &Path, kinds: &[Records]) -> Result<Recording, RecordingError> {
     let mut header: Option<RunHeader> = None;
     let mut rec = empty_recording();
     let mut per_channel: BTreeMap<u16, usize> = BTreeMap::new();
-    let stream = mcap::MessageStream::new(bytes).map_err(|e| RecordingError::Truncated {
-        path: PathBuf::from(path),
-        reason: e.to_string(),
-    })?;
+    let stream = message_stream(bytes, path)?;
     for m in stream {
         let m = m.map_err(|e| RecordingError::Truncated {
             path: PathBuf::from(path),
@@ -571,6 +694,196 @@ fn decode_sequentially(bytes: &[u8], path: &Path, kinds: &[Records]) -> Result<R
         reason: format!("no message on {}", topic::HEADER),
     })?;
     Ok(rec)
+}
+
+/// The MCAP library's message stream over `bytes`, checking every chunk's CRC.
+fn message_stream<'a>(bytes: &'a [u8], path: &Path) -> Result<mcap::MessageStream<'a>, RecordingError> {
+    mcap::MessageStream::new_with_options(bytes, mcap::read::Options::ValidateChunkCrcs.into()).map_err(|e| {
+        RecordingError::Truncated {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        }
+    })
+}
+
+/// Channels by id.
+type Channels = BTreeMap<u16, Arc<mcap::Channel<'static>>>;
+
+/// What [`McapReader::salvage_only`] read and what it skipped.
+#[derive(Debug, Clone)]
+pub struct Salvaged {
+    /// The records of the intact chunks, in file order.
+    pub recording: Recording,
+    /// What was skipped.
+    pub report: SalvageReport,
+}
+
+/// What a salvage skipped and how far the recording it read reaches.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SalvageReport {
+    /// Chunks the file holds (complete records).
+    pub chunks: usize,
+    /// Chunks read.
+    pub chunks_read: usize,
+    /// The damages found, in file order: the chunks skipped, and a damaged data section or
+    /// summary (whose indexes were then not used).
+    pub damages: Vec<Damage>,
+    /// Where the file stops being readable when it was cut (a killed writer): the record it
+    /// ends inside, or the missing end of the data section.
+    pub cut: Option<Damage>,
+    /// First and last log time of the chunks read, ns.
+    pub time_range_ns: Option<(u64, u64)>,
+}
+
+impl SalvageReport {
+    /// Whether nothing was skipped and the file was complete.
+    pub fn is_complete(&self) -> bool {
+        self.damages.is_empty() && self.cut.is_none()
+    }
+
+    /// The report as lines for a terminal: each damage skipped, the cut, what was read.
+    pub fn lines(&self) -> Vec<String> {
+        let mut out: Vec<String> = self.damages.iter().map(|d| format!("skipped {d}")).collect();
+        if let Some(cut) = &self.cut {
+            out.push(format!(
+                "the file was cut (no summary, e.g. a killed run): {cut}; what follows is lost"
+            ));
+        }
+        let span = self.time_range_ns.map_or("no messages".to_string(), |(a, b)| {
+            format!("t = {:.3} to {:.3} s", a as f64 * 1e-9, b as f64 * 1e-9)
+        });
+        out.push(format!(
+            "read {} of {} chunks ({span})",
+            self.chunks_read, self.chunks
+        ));
+        out
+    }
+}
+
+impl McapReader {
+    /// Reads what is intact of the recording at `path`, decoding only the records of `kinds`:
+    /// every chunk whose CRC holds, in file order, with the channels of the summary (when its
+    /// CRC holds) and of the intact chunks. A file cut short (a killed writer, no summary) is
+    /// read up to its last complete chunk. Errors: [`RecordingError::NotMcap`],
+    /// [`RecordingError::ForeignMcap`] (another writer, or no intact chunk holds the run
+    /// header), [`RecordingError::UnsupportedVersion`].
+    pub fn salvage_only(path: impl AsRef<Path>, kinds: &[Records]) -> Result<Salvaged, RecordingError> {
+        let path = path.as_ref();
+        let bytes = std::fs::read(path).map_err(|e| RecordingError::io(path, e))?;
+        Self::salvage_from_bytes(&bytes, path, kinds)
+    }
+
+    /// [`McapReader::salvage_only`] of a recording held in memory; `name` is used in errors.
+    pub fn salvage_from_bytes(
+        bytes: &[u8],
+        name: impl AsRef<Path>,
+        kinds: &[Records],
+    ) -> Result<Salvaged, RecordingError> {
+        let path = name.as_ref();
+        if !bytes.starts_with(mcap::MAGIC) {
+            return Err(RecordingError::NotMcap {
+                path: path.to_path_buf(),
+            });
+        }
+        let (_, library) = header_record(bytes).map_err(|reason| RecordingError::Truncated {
+            path: path.to_path_buf(),
+            reason,
+        })?;
+        check_library(&library, path)?;
+        let layout = mcap_integrity::layout(bytes);
+        let complete = bytes.len() >= 2 * mcap::MAGIC.len() && bytes.ends_with(mcap::MAGIC);
+        let mut damages = Vec::new();
+        let summary = if complete {
+            match mcap_integrity::check_summary_crc(bytes) {
+                Ok(()) => mcap::Summary::read(bytes).ok().flatten(),
+                Err(d) => {
+                    damages.push(d);
+                    None
+                }
+            }
+        } else {
+            None
+        };
+        let checks: Vec<Result<mcap_integrity::ChunkCheck, Damage>> = layout
+            .chunks
+            .par_iter()
+            .map(|c| mcap_integrity::check_chunk(bytes, c))
+            .collect();
+        let mut definitions = layout.definitions.clone();
+        let mut intact = Vec::new();
+        for (chunk, check) in layout.chunks.iter().zip(checks) {
+            match check {
+                Ok(c) => {
+                    definitions.extend(c.definitions);
+                    intact.push(chunk);
+                }
+                Err(d) => damages.push(d),
+            }
+        }
+        let channels = mcap_integrity::channels(summary.as_ref(), definitions);
+        let wanted_channels = wanted_ids(&channels, kinds);
+        let parts: Vec<(&ChunkRef, Result<Part, ChunkFailure>)> = intact
+            .par_iter()
+            .map(|c| (*c, decode_chunk(bytes, c, &channels, &wanted_channels, kinds)))
+            .collect();
+        let mut read = Vec::with_capacity(parts.len());
+        let mut time_range_ns: Option<(u64, u64)> = None;
+        for (chunk, part) in parts {
+            match part {
+                Ok(p) => {
+                    let (a, b) = (chunk.header.message_start_time, chunk.header.message_end_time);
+                    time_range_ns = Some(time_range_ns.map_or((a, b), |(s, e)| (s.min(a), e.max(b))));
+                    read.push(p);
+                }
+                Err(ChunkFailure::Damaged(d)) => damages.push(d),
+                Err(ChunkFailure::Decode(e)) => damages.push(Damage {
+                    part: chunk.part(),
+                    reason: e.to_string(),
+                }),
+            }
+        }
+        damages.sort_by_key(|d| damage_offset(&d.part));
+        if complete
+            && layout.broken.is_none()
+            && let Some(d) = mcap_integrity::check_data_crc(bytes, &layout)
+            && damages.is_empty()
+        {
+            damages.push(d);
+        }
+        let chunks_read = read.len();
+        let recording = merge(read).map_err(|reason| RecordingError::ForeignMcap {
+            path: path.to_path_buf(),
+            reason: format!("{reason} in the intact chunks"),
+        })?;
+        let cut = if complete {
+            // A broken record in a file that has its end is damage, not a cut; the chunks
+            // after it are not read.
+            damages.extend(layout.broken);
+            None
+        } else {
+            layout.broken
+        };
+        Ok(Salvaged {
+            recording,
+            report: SalvageReport {
+                chunks: layout.chunks.len(),
+                chunks_read,
+                damages,
+                cut,
+                time_range_ns,
+            },
+        })
+    }
+}
+
+/// Where a damaged part starts, for sorting.
+fn damage_offset(part: &DamagedPart) -> u64 {
+    match part {
+        DamagedPart::Chunk { offset, .. }
+        | DamagedPart::Summary { offset }
+        | DamagedPart::Record { offset } => *offset,
+        DamagedPart::DataSection { end_offset } => *end_offset,
+    }
 }
 
 fn scan_from_fg(s: &LaserScan, robot_id: u32) -> LaserScanFrame {

@@ -57,8 +57,14 @@ pub struct McapConfig {
     /// is noise-limited (full-precision f64), also the smallest: 9.3 MB for 70 s against 10.1
     /// MB at level 3 and 9.7 MB at level 5, which takes 2.5 times longer.
     pub compression_level: u32,
-    /// Uncompressed bytes a [`ChunkGroup`] collects before it is written as a chunk.
+    /// Uncompressed bytes a [`ChunkGroup`] collects before it is written as a chunk (or
+    /// [`McapConfig::chunk_span_s`] ends it first).
     pub chunk_size_bytes: u64,
+    /// Simulated time one chunk may span at most, s: a group is written as a chunk, and
+    /// flushed to the file, once its oldest waiting message is this much older than the newest
+    /// message written. A killed writer (SIGKILL) thus loses at most this much simulated time
+    /// of each group, the messages still waiting.
+    pub chunk_span_s: f64,
 }
 
 impl Default for McapConfig {
@@ -76,6 +82,7 @@ impl Default for McapConfig {
             point_cloud_every: 10,
             compression_level: 1,
             chunk_size_bytes: 256 * 1024,
+            chunk_span_s: 2.0,
         }
     }
 }
@@ -215,6 +222,15 @@ impl<W: Write + Seek> McapWriter<W> {
                 });
             }
         }
+        // Infinite: chunks end by size alone.
+        if !(config.chunk_span_s > 0.0) {
+            return Err(RecordingError::InvalidHeader {
+                reason: format!(
+                    "McapConfig::chunk_span_s = {} must be positive",
+                    config.chunk_span_s
+                ),
+            });
+        }
         let options = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .compression_level(config.compression_level)
@@ -251,6 +267,10 @@ impl<W: Write + Seek> McapWriter<W> {
         w.register_channels()?;
         let hdr = w.header.clone();
         w.write_record(w.ch.header, 0, &hdr)?;
+        // The schemas, the channels and the run header in a chunk of their own, at once: a
+        // damaged data chunk then never takes them with it, and a salvage of a cut file
+        // (no summary) finds them.
+        w.write_group(ChunkGroup::Replay)?;
         w.write_static_scene()?;
         Ok(w)
     }
@@ -367,7 +387,8 @@ impl<W: Write + Seek> McapWriter<W> {
     }
 
     /// Queues the message in `self.buf` for its group's next chunk, and writes the group out
-    /// once it holds [`McapConfig::chunk_size_bytes`].
+    /// once it holds [`McapConfig::chunk_size_bytes`]; writes out every group whose oldest
+    /// message is [`McapConfig::chunk_span_s`] older than this one.
     fn write_raw(&mut self, channel: u16, t_ns: i64) -> Result<(), RecordingError> {
         let seq = self.sequence.entry(channel).or_insert(0);
         let sequence = *seq;
@@ -389,6 +410,13 @@ impl<W: Write + Seek> McapWriter<W> {
         pending.messages.push((header, pending.bytes.len()));
         if pending.bytes.len() as u64 >= self.config.chunk_size_bytes {
             self.write_group(group)?;
+        }
+        let span_ns = (self.config.chunk_span_s * 1e9).min(u64::MAX as f64) as u64;
+        for g in ChunkGroup::ALL {
+            let oldest = self.pending[g as usize].messages.first().map(|(h, _)| h.log_time);
+            if oldest.is_some_and(|o| t.saturating_sub(o) >= span_ns) {
+                self.write_group(g)?;
+            }
         }
         Ok(())
     }

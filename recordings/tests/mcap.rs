@@ -593,6 +593,7 @@ fn many_chunks_read_back_in_file_order_like_one_chunk() {
         &f,
         &McapConfig {
             chunk_size_bytes: u64::MAX,
+            chunk_span_s: f64::INFINITY,
             ..McapConfig::default()
         },
     );
@@ -603,9 +604,10 @@ fn many_chunks_read_back_in_file_order_like_one_chunk() {
     let many = mcap_bytes(&f, &small);
     let chunks = summary_from_bytes(&many, "many.mcap").unwrap().chunk_count;
     assert!(chunks > 20, "only {chunks} chunks");
+    // One chunk per group, and the first chunk with the schemas, channels and run header.
     assert_eq!(
         summary_from_bytes(&one, "one.mcap").unwrap().chunk_count,
-        recordings::ChunkGroup::ALL.len()
+        recordings::ChunkGroup::ALL.len() + 1
     );
     let a = McapReader::from_bytes(&one, "one.mcap").unwrap();
     let b = McapReader::from_bytes(&many, "many.mcap").unwrap();

@@ -2,6 +2,7 @@
 
 pub mod calibrate;
 pub mod check;
+mod recording;
 pub mod replay;
 pub mod report;
 pub mod run;

@@ -12,7 +12,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use localization::particle_filter::on_awake_pool;
-use recordings::{McapReader, Recording, Records};
+use recordings::{Recording, Records};
 
 use super::{CliError, bad_input, failed};
 use crate::SimError;
@@ -63,6 +63,10 @@ pub struct ReplayArgs {
     /// Write the replay's `summary.json` into this directory.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Read a damaged or cut recording (a killed run) as far as it is intact: skip the chunks
+    /// whose CRC fails and say on stderr which, where and which times they held.
+    #[arg(long)]
+    pub salvage: bool,
 }
 
 /// Replays a recording.
@@ -70,7 +74,7 @@ pub fn run(args: &ReplayArgs) -> Result<(), CliError> {
     let started = Instant::now();
     let name = args.recording.display();
     let kinds = [Records::Truth, Records::MrlInputs, Records::Events];
-    let recording = McapReader::open_only(&args.recording, &kinds).map_err(bad_input)?;
+    let recording = super::recording::read(&args.recording, &kinds, args.salvage)?;
     let settings =
         RunSettings::from_header(&recording.header).map_err(|e| bad_input(anyhow::anyhow!("{name}: {e}")))?;
     let recorded = settings
@@ -96,10 +100,17 @@ pub fn run(args: &ReplayArgs) -> Result<(), CliError> {
         config.process.sigma_r = [s; 6];
     }
     let same_settings = config == recorded;
+    // A salvaged stream with a gap gives the node other inputs than the run's: not compared.
+    let gap = recording
+        .mrl_inputs
+        .windows(2)
+        .find(|w| w[1].step != w[0].step + 1)
+        .map(|w| w[0].step + 1);
+    let compare = same_settings && gap.is_none();
     let read_s = started.elapsed().as_secs_f64();
 
     let replay_started = Instant::now();
-    let replayed = replay(&recording, &config, same_settings).map_err(|e| match e {
+    let replayed = replay(&recording, &config, compare).map_err(|e| match e {
         ReplayError::Node { step, t_ns, error } => {
             failed(anyhow::anyhow!("{name}: step {step} at t = {t_ns} ns: {error}"))
         }
@@ -149,7 +160,9 @@ pub fn run(args: &ReplayArgs) -> Result<(), CliError> {
             run_s / wall_s.max(1e-9)
         );
     }
-    if same_settings {
+    if let Some(step) = gap.filter(|_| same_settings) {
+        println!("estimates        not compared: the salvaged input stream lacks steps from {step} on");
+    } else if same_settings {
         if differing == 0 {
             println!("estimates        identical to the recording at all {steps} steps (bit for bit)");
         } else {
@@ -172,7 +185,7 @@ pub fn run(args: &ReplayArgs) -> Result<(), CliError> {
             .map_err(|e| failed(anyhow::anyhow!("cannot write {}: {e}", path.display())))?;
         println!("summary written to {}", path.display());
     }
-    if same_settings && differing > 0 {
+    if compare && differing > 0 {
         return Err(failed(anyhow::anyhow!(
             "the replay with the run's own settings does not reproduce the recorded estimates \
              ({differing} of {steps} steps differ): the MRL code changed since the recording, or a bug"

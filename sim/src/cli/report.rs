@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use recordings::{McapReader, Records};
+use recordings::Records;
 
 use super::{CliError, bad_input, failed};
 use crate::metrics::{MetricsConfig, RunInfo};
@@ -18,6 +18,10 @@ pub struct ReportArgs {
     /// Also write the summary as JSON (the run's `summary.json` format) to this file.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Read a damaged or cut recording (a killed run) as far as it is intact: skip the chunks
+    /// whose CRC fails and say on stderr which, where and which times they held.
+    #[arg(long)]
+    pub salvage: bool,
 }
 
 /// Prints the summary of a recorded run.
@@ -34,7 +38,7 @@ pub fn run(args: &ReportArgs) -> Result<(), CliError> {
         Records::MrlInputs,
         Records::Events,
     ];
-    let recording = McapReader::open_only(&args.recording, &kinds).map_err(bad_input)?;
+    let recording = super::recording::read(&args.recording, &kinds, args.salvage)?;
     let name = args.recording.display();
     let settings =
         RunSettings::from_header(&recording.header).map_err(|e| bad_input(anyhow::anyhow!("{name}: {e}")))?;
@@ -57,8 +61,11 @@ pub fn run(args: &ReportArgs) -> Result<(), CliError> {
         )));
     }
     let mut metrics = RecordedMetrics::new(&recording, MetricsConfig::for_node(&config));
-    for (k, frame) in recording.mrl_steps.iter().enumerate() {
-        let inputs = recording.mrl_inputs.get(k).filter(|f| f.t_ns == frame.t_ns);
+    let mut inputs_at = recording.mrl_inputs.iter().peekable();
+    for frame in &recording.mrl_steps {
+        // The inputs frame of the step's time (the two streams hold one frame per step).
+        while inputs_at.next_if(|f| f.t_ns < frame.t_ns).is_some() {}
+        let inputs = inputs_at.peek().copied().filter(|f| f.t_ns == frame.t_ns);
         let out = step_output(frame, header);
         metrics
             .observe(&out, inputs)

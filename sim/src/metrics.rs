@@ -1147,6 +1147,28 @@ pub struct UavSummary {
     pub path_rmse_m: Option<f64>,
 }
 
+/// The `summary.json` of a run without localisation (no quadrotor, fewer than three robots,
+/// or `[localization] enabled = false`): the fields of [`Summary`] that apply to it, and
+/// `localization: false`. The estimator, bound, fix, triad, solvability, quadrotor and MRL
+/// step fields have nothing to describe and are absent.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PlainSummary {
+    /// World name.
+    pub world: String,
+    /// World seed.
+    pub seed: u64,
+    /// Simulated time, s.
+    pub sim_time_s: f64,
+    /// Wall-clock time, s.
+    pub wall_time_s: f64,
+    /// `sim_time_s / wall_time_s`.
+    pub real_time_factor: f64,
+    /// Always `false`: the run had no MRL node.
+    pub localization: bool,
+    /// The `--set KEY=VALUE` overrides the world was run with, as in [`Summary::overrides`].
+    pub overrides: Vec<String>,
+}
+
 /// The run summary written as JSON at the end of a run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Summary {

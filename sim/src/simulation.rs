@@ -10,7 +10,7 @@ use nalgebra::{Matrix3, Rotation3, Vector2, Vector3};
 use worlds::{Feedback, World};
 
 use crate::SimError;
-use crate::metrics::{MetricsConfig, RunInfo, RunMetrics, Summary};
+use crate::metrics::{MetricsConfig, PlainSummary, RunInfo, RunMetrics, Summary};
 use crate::mrl::{MrlConfig, MrlNode};
 use crate::perception::Perception;
 use crate::physics::{BodyState, Physics, PlanarState};
@@ -431,6 +431,19 @@ impl Simulation {
             wall_time_s,
             active_estimator: node.config().active,
         }))
+    }
+
+    /// The summary of a run without localisation ([`Simulation::summary`] is `None`).
+    pub fn plain_summary(&self, wall_time_s: f64) -> PlainSummary {
+        PlainSummary {
+            world: self.world.settings.name.clone(),
+            seed: self.world.settings.seed,
+            sim_time_s: self.now_s(),
+            wall_time_s,
+            real_time_factor: self.now_s() / wall_time_s,
+            localization: false,
+            overrides: Vec::new(),
+        }
     }
 
     /// Steps until the simulated time reaches `t_s` (or passes it by less than a step).

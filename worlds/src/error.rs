@@ -30,19 +30,43 @@ impl fmt::Display for Location {
 
 /// Everything that can be wrong with a world file.
 ///
-/// Every variant but [`WorldError::Io`] displays as ONE line
+/// Every variant but [`WorldError::Io`], [`WorldError::TooLarge`] and [`WorldError::Encoding`]
+/// (which name the file, or its line and column) displays as ONE line
 /// `FILE:LINE:COLUMN: FIELD.PATH: MESSAGE`, e.g.
 /// `worlds/bad.toml:12:5: robot[2].geometry.wheel_radius_m: must be positive, got -0.02`.
 /// The field path style is described in [`crate::FieldPath`].
 #[derive(Debug, thiserror::Error)]
 pub enum WorldError {
-    /// The file could not be read.
-    #[error("{file}: cannot read world file: {source}")]
+    /// The file could not be read. (The operating-system error is in the message, and not a
+    /// `source`, so that a chain printed whole shows it once.)
+    #[error("{file}: cannot read: {reason}")]
     Io {
         /// The path that was read.
         file: String,
         /// The operating-system error.
-        source: std::io::Error,
+        reason: std::io::Error,
+    },
+    /// The file is larger than [`crate::MAX_FILE_BYTES`] (or endless, like `/dev/zero`).
+    #[error(
+        "{file}: not read: larger than {limit_bytes} bytes (1 MiB), the most a world or sweep file may have"
+    )]
+    TooLarge {
+        /// The path that was read.
+        file: String,
+        /// The limit, bytes.
+        limit_bytes: u64,
+    },
+    /// The file is not UTF-8 text.
+    #[error(
+        "{at}: byte 0x{byte:02x} at offset {byte_offset} of the file is not UTF-8 (world files are UTF-8 text)"
+    )]
+    Encoding {
+        /// Where the first invalid byte is (line, and the column it would have).
+        at: Location,
+        /// Its offset in the file, bytes from 0.
+        byte_offset: usize,
+        /// The byte.
+        byte: u8,
     },
     /// An override that is not `KEY=VALUE`, whose key is not a field path, whose value is not
     /// TOML, or that names an element or a table the world does not have.
@@ -120,7 +144,8 @@ impl WorldError {
     /// Where in the file the error is, if it is about the file's content.
     pub fn location(&self) -> Option<&Location> {
         match self {
-            Self::Io { .. } | Self::Override { .. } => None,
+            Self::Io { .. } | Self::TooLarge { .. } | Self::Override { .. } => None,
+            Self::Encoding { at, .. } => Some(at),
             Self::Syntax { at, .. }
             | Self::UnknownField { at, .. }
             | Self::MissingField { at, .. }
@@ -133,7 +158,7 @@ impl WorldError {
     /// The field path the error is about (see [`crate::FieldPath`]), if it is about the content.
     pub fn field(&self) -> Option<&str> {
         match self {
-            Self::Io { .. } | Self::Override { .. } => None,
+            Self::Io { .. } | Self::TooLarge { .. } | Self::Override { .. } | Self::Encoding { .. } => None,
             Self::Syntax { field, .. }
             | Self::UnknownField { field, .. }
             | Self::MissingField { field, .. }

@@ -19,6 +19,7 @@ mod quadrotor;
 mod recording;
 mod robot;
 mod sensors;
+mod source;
 mod sweep;
 mod walls;
 mod wheel_contact;
@@ -37,6 +38,7 @@ pub use quadrotor::{Feedback, GRAVITY_M_S2, Pose3, QuadrotorSpec};
 pub use recording::Recording;
 pub use robot::{Chassis, PATH_START_TOLERANCE_M, PathFrame, Pose2, RobotSpec, THESIS_ROBOT_SPEED_MPS};
 pub use sensors::{CameraSensor, EncoderSensor, LrfSensor, MAX_LRF_BEAMS, Sensors};
+pub use source::{MAX_FILE_BYTES, read_file};
 pub use sweep::{
     Axis, Bound, Claim, Compare, DEFAULT_CONFIDENCE, Expectation, MAX_SWEEP_RUNS, Operand, Sweep, SweepValue,
 };

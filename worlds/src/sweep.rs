@@ -244,13 +244,9 @@ impl Sweep {
     /// Reads and validates a sweep file (and the world it names, with every axis value).
     pub fn from_file(path: impl AsRef<Path>) -> Result<Sweep, WorldError> {
         let path = path.as_ref();
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| WorldError::Io {
-            file: file.clone(),
-            source,
-        })?;
+        let text = crate::read_file(path)?;
         let dir = path.parent().unwrap_or(Path::new("."));
-        Self::from_str(&text, &file, dir)
+        Self::from_str(&text, &path.display().to_string(), dir)
     }
 
     /// Parses and validates sweep-file text named `file`; the world path is resolved against
@@ -479,12 +475,8 @@ impl Reader<'_> {
         let world_item = self.required(header, &hs, &hp, "world")?;
         let world_as_written = self.string(world_item, &hp.key("world"))?;
         let world = dir.join(&world_as_written);
-        let world_text = std::fs::read_to_string(&world).map_err(|e| {
-            self.out_of_range(
-                &world_item.span(),
-                &hp.key("world"),
-                format!("cannot read world file {}: {e}", world.display()),
-            )
+        let world_text = crate::read_file(&world).map_err(|e| {
+            self.out_of_range(&world_item.span(), &hp.key("world"), format!("world file {e}"))
         })?;
         let world_file = world.display().to_string();
 

@@ -119,12 +119,8 @@ impl World {
     /// [`World::from_file`] with `overrides` (see [`World::from_str_with`]).
     pub fn from_file_with(path: impl AsRef<Path>, overrides: &[Override]) -> Result<World, WorldError> {
         let path = path.as_ref();
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| WorldError::Io {
-            file: file.clone(),
-            source,
-        })?;
-        Self::from_str_with(&text, &file, overrides)
+        let text = crate::read_file(path)?;
+        Self::from_str_with(&text, &path.display().to_string(), overrides)
     }
 
     /// Parses and validates world-file text; `source_name` is the file name used in errors.

@@ -48,7 +48,13 @@ pub fn run(args: &CheckArgs) -> Result<(), CliError> {
     let overrides = super::run::parse_overrides(&args.set)?;
     let mut errors: Vec<anyhow::Error> = Vec::new();
     for path in &files {
-        let text = std::fs::read_to_string(path).unwrap_or_default();
+        let text = match worlds::read_file(path) {
+            Ok(text) => text,
+            Err(e) => {
+                errors.push(e.into());
+                continue;
+            }
+        };
         if worlds::Sweep::is_sweep_text(&text) {
             match crate::sweep::plan::load_sweep(path) {
                 Ok(sweep) => println!(
@@ -69,7 +75,7 @@ pub fn run(args: &CheckArgs) -> Result<(), CliError> {
             }
             continue;
         }
-        match worlds::World::from_file_with(path, &overrides) {
+        match worlds::World::from_str_with(&text, &path.display().to_string(), &overrides) {
             Ok(world) => {
                 let n = world.robots.len();
                 println!(

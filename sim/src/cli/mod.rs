@@ -33,6 +33,22 @@ pub fn failed(err: impl Into<anyhow::Error>) -> CliError {
     CliError::Failed(err.into())
 }
 
+/// Checks, before any work, that a file can be written at `path` (its folder exists and is
+/// writable), so that an output path fails with one line and not after the computation. A file
+/// that did not exist is not left behind.
+pub(crate) fn writable_file(path: &std::path::Path) -> anyhow::Result<()> {
+    let existed = path.exists();
+    std::fs::OpenOptions::new()
+        .append(true)
+        .create(true)
+        .open(path)
+        .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+    if !existed {
+        let _ = std::fs::remove_file(path);
+    }
+    Ok(())
+}
+
 /// Multi-robot UAV localisation co-simulation.
 #[derive(Debug, Parser)]
 #[command(name = "mrl", version, about)]

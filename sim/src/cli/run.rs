@@ -1,18 +1,21 @@
 //! `mrl run WORLD`: runs a world headless with a progress bar, prints a summary and records
 //! the run to `DIR/run.mcap` and `DIR/run.rrd` (or streams it to a Rerun viewer).
 //!
-//! Ctrl-C (SIGINT) stops the run at the next step; the recordings and the summary of the part
-//! that ran are still written, and the command then exits with an error saying so. A second
-//! Ctrl-C exits at once.
+//! Ctrl-C (SIGINT), SIGTERM (`kill`, `timeout`, job schedulers, systemd) and SIGHUP (the
+//! terminal closed) stop the run at the next step; the recordings and the summary of the part
+//! that ran are still written, and the command then exits with an error naming the signal. A
+//! second signal exits at once (128 + its number), leaving the files as they are.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicI32, AtomicUsize, Ordering};
 use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
 use recordings::{McapConfig, RerunOutput};
 use serde::Serialize;
+use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+use signal_hook::iterator::Signals;
 
 use super::{CliError, bad_input, failed};
 use crate::Simulation;
@@ -70,18 +73,58 @@ struct RecordingReport {
     interrupted: bool,
 }
 
-/// Installs the SIGINT handler once: the first Ctrl-C asks the run to stop, the second exits.
-pub(crate) fn interrupt_counter() -> Result<Arc<AtomicUsize>, CliError> {
-    let count = Arc::new(AtomicUsize::new(0));
-    let seen = Arc::clone(&count);
-    ctrlc::set_handler(move || {
-        if seen.fetch_add(1, Ordering::SeqCst) >= 1 {
-            eprintln!("mrl: interrupted twice, exiting without finishing the recordings");
-            std::process::exit(130);
-        }
-    })
-    .map_err(|e| failed(anyhow::anyhow!("cannot install the Ctrl-C handler: {e}")))?;
-    Ok(count)
+/// The stop requests of SIGINT, SIGTERM and SIGHUP: how many arrived, and the first one.
+pub(crate) struct Interrupts {
+    count: Arc<AtomicUsize>,
+    first: Arc<AtomicI32>,
+}
+
+impl Interrupts {
+    /// Installs the handler (a thread that waits for the signals): the first signal asks the
+    /// run to stop, the second exits with 128 + its number.
+    pub(crate) fn install() -> Result<Self, CliError> {
+        let mut signals = Signals::new([SIGINT, SIGTERM, SIGHUP])
+            .map_err(|e| failed(anyhow::anyhow!("cannot install the signal handler: {e}")))?;
+        let count = Arc::new(AtomicUsize::new(0));
+        let first = Arc::new(AtomicI32::new(0));
+        let (seen, first_seen) = (Arc::clone(&count), Arc::clone(&first));
+        std::thread::Builder::new()
+            .name("mrl-signals".into())
+            .spawn(move || {
+                for signal in signals.forever() {
+                    let _ = first_seen.compare_exchange(0, signal, Ordering::SeqCst, Ordering::SeqCst);
+                    if seen.fetch_add(1, Ordering::SeqCst) >= 1 {
+                        eprintln!(
+                            "mrl: {} after {}, exiting without finishing the recordings",
+                            signal_name(signal),
+                            signal_name(first_seen.load(Ordering::SeqCst))
+                        );
+                        std::process::exit(128 + signal);
+                    }
+                }
+            })
+            .map_err(|e| failed(anyhow::anyhow!("cannot start the signal thread: {e}")))?;
+        Ok(Self { count, first })
+    }
+
+    /// The number of signals so far (> 0: stop).
+    pub(crate) fn counter(&self) -> &AtomicUsize {
+        &self.count
+    }
+
+    /// The first signal's name (`SIGTERM`), empty before any.
+    pub(crate) fn first_name(&self) -> &'static str {
+        signal_name(self.first.load(Ordering::SeqCst))
+    }
+}
+
+fn signal_name(signal: i32) -> &'static str {
+    match signal {
+        SIGINT => "SIGINT",
+        SIGTERM => "SIGTERM",
+        SIGHUP => "SIGHUP",
+        _ => "",
+    }
 }
 
 fn file_size(path: &Option<PathBuf>) -> Option<u64> {
@@ -137,8 +180,7 @@ impl LoadedWorld {
         duration_s: Option<f64>,
     ) -> Result<Self, CliError> {
         let file = path.display().to_string();
-        let toml = std::fs::read_to_string(path)
-            .map_err(|e| bad_input(anyhow::anyhow!("cannot read {file}: {e}")))?;
+        let toml = worlds::read_file(path).map_err(bad_input)?;
         let mut world = worlds::World::from_str_with(&toml, &file, &overrides).map_err(bad_input)?;
         if let Some(seed) = seed {
             world.settings.seed = seed;
@@ -163,6 +205,17 @@ impl LoadedWorld {
     pub fn override_args(&self) -> Vec<String> {
         self.overrides.iter().map(worlds::Override::as_arg).collect()
     }
+}
+
+/// Creates `dir` if needed and checks that a file can be written in it, so that a run whose
+/// outputs could not be written fails before it starts.
+fn writable_dir(dir: &Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| anyhow::anyhow!("cannot create the output directory {}: {e}", dir.display()))?;
+    let probe = dir.join(".mrl-write-check");
+    std::fs::write(&probe, b"")
+        .and_then(|()| std::fs::remove_file(&probe))
+        .map_err(|e| anyhow::anyhow!("cannot write in the output directory {}: {e}", dir.display()))
 }
 
 /// The `--set` arguments parsed.
@@ -253,9 +306,10 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     let rrd_path = (world.recording.rrd && !args.no_rrd).then(|| out_dir.join("run.rrd"));
     let rerun = rerun_output(args, rrd_path.as_deref());
     let recording = mcap_path.is_some() || rerun.is_some();
+    writable_dir(&out_dir).map_err(bad_input)?;
 
     let mut sim = Simulation::with_mrl_input_log(world, recording).map_err(bad_input)?;
-    let interrupts = interrupt_counter()?;
+    let interrupts = Interrupts::install()?;
     let duration_s = world.settings.duration_s;
     let bar = if args.quiet {
         ProgressBar::hidden()
@@ -280,7 +334,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         None
     };
     let mut shown = 0u64;
-    let end = step_loop(&mut sim, &mut recorder, &interrupts, |sim| {
+    let end = step_loop(&mut sim, &mut recorder, interrupts.counter(), |sim| {
         let tenths = (sim.now_s() * 10.0) as u64;
         if tenths != shown {
             shown = tenths;
@@ -292,11 +346,11 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     bar.finish_and_clear();
     let loop_s = started.elapsed().as_secs_f64();
     let reason = match (&step_error, interrupted) {
-        (Some(_), _) => "run failed",
-        (None, true) => "run interrupted (SIGINT)",
-        (None, false) => "run finished",
+        (Some(_), _) => "run failed".to_string(),
+        (None, true) => format!("run interrupted ({})", interrupts.first_name()),
+        (None, false) => "run finished".to_string(),
     };
-    let finished = recorder.take().map(|r| r.finish(reason));
+    let finished = recorder.take().map(|r| r.finish(&reason));
     let wall_s = started.elapsed().as_secs_f64();
     let finish_s = wall_s - loop_s;
     println!("world            {}", world.settings.name);
@@ -352,24 +406,33 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     if let Some(e) = step_error {
         return Err(e);
     }
-    if let Some(mut summary) = sim.summary(wall_s) {
-        summary.overrides = loaded.override_args();
-        std::fs::create_dir_all(&out_dir)
-            .map_err(|e| failed(anyhow::anyhow!("cannot create {}: {e}", out_dir.display())))?;
-        let path = out_dir.join("summary.json");
-        let json = serde_json::to_string_pretty(&summary).map_err(failed)?;
-        std::fs::write(&path, json + "\n")
-            .map_err(|e| failed(anyhow::anyhow!("cannot write {}: {e}", path.display())))?;
-        println!();
-        print!("{}", summary.table());
-        println!("summary written to {}", path.display());
+    let path = out_dir.join("summary.json");
+    let json = match sim.summary(wall_s) {
+        Some(mut summary) => {
+            summary.overrides = loaded.override_args();
+            println!();
+            print!("{}", summary.table());
+            serde_json::to_string_pretty(&summary)
+        }
+        None => {
+            let mut summary = sim.plain_summary(wall_s);
+            summary.overrides = loaded.override_args();
+            serde_json::to_string_pretty(&summary)
+        }
     }
+    .map_err(failed)?;
+    std::fs::create_dir_all(&out_dir)
+        .map_err(|e| failed(anyhow::anyhow!("cannot create {}: {e}", out_dir.display())))?;
+    std::fs::write(&path, json + "\n")
+        .map_err(|e| failed(anyhow::anyhow!("cannot write {}: {e}", path.display())))?;
+    println!("summary written to {}", path.display());
     if let Some(e) = finish_error {
         return Err(e);
     }
     if interrupted {
         return Err(failed(anyhow::anyhow!(
-            "interrupted (SIGINT) at t = {:.3} s of {duration_s:.3} s; the recordings and the summary of the part that ran were written",
+            "interrupted ({}) at t = {:.3} s of {duration_s:.3} s; the recordings and the summary of the part that ran were written",
+            interrupts.first_name(),
             sim.now_s()
         )));
     }

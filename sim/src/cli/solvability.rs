@@ -79,6 +79,9 @@ pub struct SolvabilityArgs {
 /// Runs `mrl solvability`.
 pub fn run(args: &SolvabilityArgs) -> Result<(), CliError> {
     let input = Input::parse(args).map_err(super::bad_input)?;
+    for path in [&args.csv, &args.png].into_iter().flatten() {
+        super::writable_file(path).map_err(super::bad_input)?;
+    }
     let mapper = SolvabilityMapper::new(&input.stations, &input.params)
         .map_err(|e| super::bad_input(anyhow!(e).context("cannot map these stations")))?;
     let map = mapper

@@ -99,7 +99,7 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
         return super::sweep_slurm::submit_sweep(args, &sweep, sweep_file, &out_dir);
     }
 
-    let interrupts = super::run::interrupt_counter()?;
+    let interrupts = super::run::Interrupts::install()?;
     let options = LocalOptions {
         out_dir: out_dir.clone(),
         jobs,
@@ -108,7 +108,7 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
         record: args.record,
         progress: !args.quiet,
     };
-    let outcome = run_local(&sweep, &options, &interrupts).map_err(failed)?;
+    let outcome = run_local(&sweep, &options, interrupts.counter()).map_err(failed)?;
     let shard_text = if shard.1 > 1 {
         format!(" (shard {}/{})", shard.0, shard.1)
     } else {

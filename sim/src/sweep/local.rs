@@ -79,8 +79,7 @@ pub fn run_local(sweep: &Sweep, options: &LocalOptions, stop: &AtomicUsize) -> a
     let todo: Vec<usize> = mine.iter().copied().filter(|r| !done.contains(r)).collect();
     let mut shard_file = ShardFile::open(&shard_path(&options.out_dir, index, count), options.resume)?;
     let world_file = sweep.world.display().to_string();
-    let world_text =
-        std::fs::read_to_string(&sweep.world).with_context(|| format!("cannot read {world_file}"))?;
+    let world_text = worlds::read_file(&sweep.world)?;
     let context = RunContext {
         sweep,
         world_file: &world_file,

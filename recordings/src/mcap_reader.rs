@@ -853,7 +853,10 @@ impl McapReader {
         let chunks_read = read.len();
         let recording = merge(read).map_err(|reason| RecordingError::ForeignMcap {
             path: path.to_path_buf(),
-            reason: format!("{reason} in the intact chunks"),
+            reason: match damages.first() {
+                Some(d) => format!("{reason} in the intact chunks (skipped {d})"),
+                None => format!("{reason} in the intact chunks"),
+            },
         })?;
         let cut = if complete {
             // A broken record in a file that has its end is damage, not a cut; the chunks

@@ -101,11 +101,14 @@ pub fn run(args: &ReplayArgs) -> Result<(), CliError> {
     }
     let same_settings = config == recorded;
     // A salvaged stream with a gap gives the node other inputs than the run's: not compared.
+    // The recorder numbers the steps from 0, so the first missing step is the first index
+    // whose frame has another number.
     let gap = recording
         .mrl_inputs
-        .windows(2)
-        .find(|w| w[1].step != w[0].step + 1)
-        .map(|w| w[0].step + 1);
+        .iter()
+        .zip(0u64..)
+        .find(|(f, i)| f.step != *i)
+        .map(|(_, i)| i);
     let compare = same_settings && gap.is_none();
     let read_s = started.elapsed().as_secs_f64();
 

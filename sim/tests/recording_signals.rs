@@ -1,0 +1,169 @@
+//! SIGTERM (what `timeout`, job schedulers and systemd send) and SIGHUP ended `mrl run` at once
+//! with no summary and an MCAP and .rrd that no reader opened: only SIGINT had a handler. Now
+//! all three stop the run at the next step and finish both files and the summary; after
+//! SIGKILL, which no handler sees, the MCAP written so far reads with `--salvage` up to its
+//! last chunk (chunks end every 2 s of simulated time and go to the file at once).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod recording_support;
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use recording_support::{mrl, number_after, read_json, run_mrl, temp_dir};
+use recordings::{McapReader, read_rrd, rerun_writer::entity, summary};
+
+/// Starts `mrl run worlds/rt_square_lrf.toml` for an hour into `dir` and waits until its MCAP
+/// holds `bytes` (a few chunks: the run is well under way, whatever the machine's load).
+fn start_run(dir: &Path, bytes: u64) -> Child {
+    let world = worlds::shipped_world_path("rt_square_lrf.toml");
+    let mut child = mrl()
+        .args([
+            "run",
+            world.to_str().unwrap(),
+            "--quiet",
+            "--duration",
+            "3600",
+            "--out",
+        ])
+        .arg(dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    let mcap = dir.join("run.mcap");
+    while std::fs::metadata(&mcap).map_or(0, |m| m.len()) < bytes {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before the signal"
+        );
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "the run wrote too little"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child
+}
+
+/// Sends `signal` (`TERM`, `HUP`, `INT`, `KILL`) to the child and waits for it to exit.
+fn signal_and_wait(mut child: Child, signal: &str) -> Output {
+    let killed = std::process::Command::new("kill")
+        .args([&format!("-{signal}"), &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success(), "kill -{signal} failed");
+    let started = Instant::now();
+    loop {
+        if child.try_wait().unwrap().is_some() {
+            return child.wait_with_output().unwrap();
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(60),
+            "the run did not stop after SIG{signal}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// The run stopped by SIG`signal` finished its files: the summary, the MCAP (every CRC
+/// checked) and the .rrd read back and agree, and the command said why it stopped.
+fn stops_and_finishes_the_files(signal: &str) {
+    let dir: PathBuf = temp_dir(&format!("sig{signal}"));
+    let child = start_run(&dir, 1_000_000);
+    let out = signal_and_wait(child, signal);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let name = format!("SIG{signal}");
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "exit code after {name}; stderr {stderr}"
+    );
+    assert!(stderr.contains(&format!("interrupted ({name})")), "{stderr}");
+    let recording = read_json(&dir.join("recording.json"));
+    assert_eq!(recording["interrupted"], true);
+    let simulated_s = recording["simulated_s"].as_f64().unwrap();
+    assert!(
+        simulated_s > 2.0 && simulated_s < 3600.0,
+        "stopped at {simulated_s} s"
+    );
+
+    let steps = summary(dir.join("run.mcap"))
+        .unwrap()
+        .channel("/mrl/step")
+        .unwrap()
+        .message_count;
+    assert_eq!(steps, recording["frames"]["mrl_steps"].as_u64().unwrap());
+    let rec = McapReader::open(dir.join("run.mcap")).unwrap();
+    assert_eq!(rec.mrl_steps.len() as u64, steps);
+    let last = rec.events.last().unwrap();
+    assert!(
+        last.text.starts_with(&format!("run interrupted ({name})")),
+        "last event {last:?}"
+    );
+    let summary_json = read_json(&dir.join("summary.json"));
+    assert_eq!(summary_json["mrl_steps"].as_u64(), Some(steps));
+    let c = read_rrd(dir.join("run.rrd")).unwrap();
+    for e in [entity::UAV_TRUTH.to_string(), entity::EVENTS.to_string()] {
+        assert!(
+            c.entities.contains(&e),
+            "{e} missing from the .rrd: {:?}",
+            c.entities
+        );
+    }
+}
+
+#[test]
+fn sigterm_stops_the_run_and_leaves_complete_files() {
+    stops_and_finishes_the_files("TERM");
+}
+
+#[test]
+fn sighup_stops_the_run_and_leaves_complete_files() {
+    stops_and_finishes_the_files("HUP");
+}
+
+#[test]
+fn sigint_stops_the_run_and_leaves_complete_files() {
+    stops_and_finishes_the_files("INT");
+}
+
+#[test]
+fn after_sigkill_the_salvage_reads_the_mcap_to_its_last_chunk() {
+    let dir = temp_dir("sigkill");
+    let child = start_run(&dir, 2_000_000);
+    let out = signal_and_wait(child, "KILL");
+    assert_eq!(out.status.code(), None, "killed by the signal");
+    assert!(!dir.join("summary.json").exists());
+    let mcap = dir.join("run.mcap");
+    let mcap_arg = mcap.to_str().unwrap();
+
+    let (out, _, stderr) = run_mrl(&["report", mcap_arg]);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("--salvage"), "{stderr}");
+
+    let (out, stdout, stderr) = run_mrl(&["report", "--salvage", mcap_arg]);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("the file was cut"), "{stderr}");
+    // The last time any chunk read reaches (a lower bound of the time of the kill) against
+    // the end of what the report could use: the truth, the inputs, the events.
+    let read_line = stderr.lines().find(|l| l.contains(" chunks (t = ")).unwrap();
+    let chunks_end_s: f64 = read_line
+        .rsplit(" to ")
+        .next()
+        .and_then(|t| t.trim_end_matches(" s)").parse().ok())
+        .unwrap_or_else(|| panic!("no end time in {read_line:?}"));
+    let reported_s = number_after(&stdout, "simulated time");
+    assert!(reported_s > 5.0, "the salvage reached only {reported_s} s");
+    assert!(
+        chunks_end_s - reported_s <= 5.0,
+        "the report ends at {reported_s} s, the chunks read reach {chunks_end_s} s"
+    );
+    assert!(stdout.contains("ekf*"), "{stdout}");
+
+    let (out, stdout, stderr) = run_mrl(&["replay", "--salvage", mcap_arg]);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stdout.contains("(bit for bit)"), "{stdout}");
+}

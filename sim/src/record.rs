@@ -72,8 +72,16 @@ use crate::sensors::{CameraEvent, CameraOutcome};
 pub const SLICE_CELLS: u32 = 29;
 /// The slice spans at least this far from the triad's centre, m.
 pub const SLICE_MIN_HALF_WIDTH_M: f64 = 1.5;
-/// Batches (one per physics step) the queue to the writer thread holds before the run waits.
-pub const QUEUE_STEPS: usize = 4096;
+/// Simulated time the queue to the writer thread holds at most, s: [`QUEUE_BATCHES`] batches
+/// of at most [`BATCH_SPAN_S`] each. It is what a killed run (SIGKILL) loses besides the MCAP
+/// writer's open chunks ([`recordings::McapConfig::chunk_span_s`]), so that it loses at most
+/// 5 s of simulated time however far the (lowest-priority) writer thread lags.
+pub const QUEUE_SPAN_S: f64 = QUEUE_BATCHES as f64 * BATCH_SPAN_S;
+/// Batches the queue to the writer thread holds before the run waits.
+pub const QUEUE_BATCHES: usize = 16;
+/// Simulated time one batch of snapshots spans at most, s (it also ends at
+/// [`BATCH_SNAPSHOTS`] snapshots).
+pub const BATCH_SPAN_S: f64 = 0.125;
 /// Identifies the settings document of [`RunSettings`].
 pub const SETTINGS_FORMAT: &str = "mrl-run-settings 1";
 
@@ -1140,7 +1148,7 @@ impl RunRecorder {
         let n = sim.robots.len();
         let ids: Vec<u32> = sim.robots.iter().map(|r| r.id).collect();
         let camera_height_m = world.sensors.camera.mount_height_m;
-        let (tx, rx) = sync_channel(QUEUE_STEPS / BATCH_SNAPSHOTS);
+        let (tx, rx) = sync_channel(QUEUE_BATCHES);
         let (opened_tx, opened_rx) = sync_channel(1);
         let failed = Arc::new(AtomicBool::new(false));
         let flag = Arc::clone(&failed);
@@ -1303,7 +1311,8 @@ impl RunRecorder {
         if !empty {
             self.batch.push(snap);
         }
-        if self.batch.len() >= BATCH_SNAPSHOTS {
+        let span_ns = (BATCH_SPAN_S * 1e9) as i64;
+        if self.batch.len() >= BATCH_SNAPSHOTS || self.batch.first().is_some_and(|s| t - s.t_ns >= span_ns) {
             self.send()?;
         }
         Ok(())

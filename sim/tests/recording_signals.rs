@@ -147,23 +147,58 @@ fn after_sigkill_the_salvage_reads_the_mcap_to_its_last_chunk() {
     let (out, stdout, stderr) = run_mrl(&["report", "--salvage", mcap_arg]);
     assert!(out.status.success(), "{stderr}");
     assert!(stderr.contains("the file was cut"), "{stderr}");
-    // The last time any chunk read reaches (a lower bound of the time of the kill) against
-    // the end of what the report could use: the truth, the inputs, the events.
-    let read_line = stderr.lines().find(|l| l.contains(" chunks (t = ")).unwrap();
-    let chunks_end_s: f64 = read_line
-        .rsplit(" to ")
-        .next()
-        .and_then(|t| t.trim_end_matches(" s)").parse().ok())
-        .unwrap_or_else(|| panic!("no end time in {read_line:?}"));
-    let reported_s = number_after(&stdout, "simulated time");
-    assert!(reported_s > 5.0, "the salvage reached only {reported_s} s");
-    assert!(
-        chunks_end_s - reported_s <= 5.0,
-        "the report ends at {reported_s} s, the chunks read reach {chunks_end_s} s"
-    );
+    assert!(number_after(&stdout, "simulated time") > 5.0, "{stdout}");
     assert!(stdout.contains("ekf*"), "{stdout}");
 
     let (out, stdout, stderr) = run_mrl(&["replay", "--salvage", mcap_arg]);
     assert!(out.status.success(), "{stderr}");
     assert!(stdout.contains("(bit for bit)"), "{stdout}");
+}
+
+/// What a SIGKILL would leave is the MCAP as it is on disk at that moment: here the run is
+/// stopped (SIGSTOP), its file copied, and then SIGTERM stops it for good and says at which
+/// simulated time, an upper bound of the time of the copy. The salvage of the copy reaches
+/// within 5 s of it (the writer queue holds at most 2 s, a chunk spans at most 2 s).
+#[test]
+fn a_file_as_sigkill_leaves_it_loses_at_most_5_s_of_simulated_time() {
+    let dir = temp_dir("sigstop");
+    let child = start_run(&dir, 2_000_000);
+    let kill = |signal: &str| {
+        let ok = std::process::Command::new("kill")
+            .args([&format!("-{signal}"), &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(ok.success(), "kill -{signal}");
+    };
+    kill("STOP");
+    let stat = format!("/proc/{}/stat", child.id());
+    let started = Instant::now();
+    while !std::fs::read_to_string(&stat).unwrap().contains(") T ") {
+        assert!(
+            started.elapsed() < Duration::from_secs(10),
+            "the run did not stop"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let copy = dir.join("as_killed.mcap");
+    std::fs::copy(dir.join("run.mcap"), &copy).unwrap();
+    kill("TERM"); // delivered when the run continues
+    let out = signal_and_wait(child, "CONT");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let stopped_s: f64 = stderr
+        .split("interrupted (SIGTERM) at t = ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("no stop time in {stderr}"));
+
+    let (out, stdout, stderr) = run_mrl(&["report", "--salvage", copy.to_str().unwrap()]);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("the file was cut"), "{stderr}");
+    let salvaged_s = number_after(&stdout, "simulated time");
+    let lost_s = stopped_s - salvaged_s;
+    assert!(
+        (0.0..=5.0).contains(&lost_s),
+        "the salvage reaches {salvaged_s} s, the run was stopped by {stopped_s} s: {lost_s:.3} s lost (at most 5 s)"
+    );
 }

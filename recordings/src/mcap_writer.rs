@@ -223,7 +223,7 @@ impl<W: Write + Seek> McapWriter<W> {
             }
         }
         // Infinite: chunks end by size alone.
-        if !(config.chunk_span_s > 0.0) {
+        if config.chunk_span_s.is_nan() || config.chunk_span_s <= 0.0 {
             return Err(RecordingError::InvalidHeader {
                 reason: format!(
                     "McapConfig::chunk_span_s = {} must be positive",

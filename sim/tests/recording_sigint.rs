@@ -5,48 +5,16 @@
 
 mod recording_support;
 
-use std::process::Stdio;
-use std::time::{Duration, Instant};
-
-use recording_support::{mrl, read_json, rt_circle, run_mrl, temp_dir};
+use recording_support::{read_json, rt_circle, run_mrl, signal_and_wait, start_run, temp_dir};
 use recordings::{McapReader, read_rrd, rerun_writer::entity, summary};
 
 #[test]
 fn sigint_stops_the_run_and_leaves_complete_recordings() {
     let dir = temp_dir("sigint");
     let world = rt_circle();
-    let mut child = mrl()
-        .args([
-            "run",
-            world.to_str().unwrap(),
-            "--quiet",
-            "--duration",
-            "3600",
-            "--out",
-        ])
-        .arg(&dir)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    // A few simulated seconds at least: the run goes at 50-200x real time.
-    std::thread::sleep(Duration::from_millis(600));
-    let killed = std::process::Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(killed.success(), "kill -INT failed");
-    let started = Instant::now();
-    let out = loop {
-        if let Some(_status) = child.try_wait().unwrap() {
-            break child.wait_with_output().unwrap();
-        }
-        assert!(
-            started.elapsed() < Duration::from_secs(60),
-            "the run did not stop after SIGINT"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    };
+    // A few chunks written: a few simulated seconds at least.
+    let child = start_run(&world, &dir, 1_000_000);
+    let out = signal_and_wait(child, "INT");
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "exit code; stderr {stderr}");
     assert!(stderr.contains("interrupted (SIGINT)"), "{stderr}");

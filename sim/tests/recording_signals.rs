@@ -7,72 +7,21 @@
 
 mod recording_support;
 
-use std::path::{Path, PathBuf};
-use std::process::{Child, Output, Stdio};
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use recording_support::{mrl, number_after, read_json, run_mrl, temp_dir};
+use recording_support::{number_after, read_json, run_mrl, signal_and_wait, start_run, temp_dir};
 use recordings::{McapReader, read_rrd, rerun_writer::entity, summary};
-
-/// Starts `mrl run worlds/rt_square_lrf.toml` for an hour into `dir` and waits until its MCAP
-/// holds `bytes` (a few chunks: the run is well under way, whatever the machine's load).
-fn start_run(dir: &Path, bytes: u64) -> Child {
-    let world = worlds::shipped_world_path("rt_square_lrf.toml");
-    let mut child = mrl()
-        .args([
-            "run",
-            world.to_str().unwrap(),
-            "--quiet",
-            "--duration",
-            "3600",
-            "--out",
-        ])
-        .arg(dir)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let started = Instant::now();
-    let mcap = dir.join("run.mcap");
-    while std::fs::metadata(&mcap).map_or(0, |m| m.len()) < bytes {
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "the run ended before the signal"
-        );
-        assert!(
-            started.elapsed() < Duration::from_secs(120),
-            "the run wrote too little"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    child
-}
-
-/// Sends `signal` (`TERM`, `HUP`, `INT`, `KILL`) to the child and waits for it to exit.
-fn signal_and_wait(mut child: Child, signal: &str) -> Output {
-    let killed = std::process::Command::new("kill")
-        .args([&format!("-{signal}"), &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(killed.success(), "kill -{signal} failed");
-    let started = Instant::now();
-    loop {
-        if child.try_wait().unwrap().is_some() {
-            return child.wait_with_output().unwrap();
-        }
-        assert!(
-            started.elapsed() < Duration::from_secs(60),
-            "the run did not stop after SIG{signal}"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
 
 /// The run stopped by SIG`signal` finished its files: the summary, the MCAP (every CRC
 /// checked) and the .rrd read back and agree, and the command said why it stopped.
+fn rt_square_lrf() -> PathBuf {
+    worlds::shipped_world_path("rt_square_lrf.toml")
+}
+
 fn stops_and_finishes_the_files(signal: &str) {
     let dir: PathBuf = temp_dir(&format!("sig{signal}"));
-    let child = start_run(&dir, 1_000_000);
+    let child = start_run(&rt_square_lrf(), &dir, 1_000_000);
     let out = signal_and_wait(child, signal);
     let stderr = String::from_utf8_lossy(&out.stderr);
     let name = format!("SIG{signal}");
@@ -133,7 +82,7 @@ fn sigint_stops_the_run_and_leaves_complete_files() {
 #[test]
 fn after_sigkill_the_salvage_reads_the_mcap_to_its_last_chunk() {
     let dir = temp_dir("sigkill");
-    let child = start_run(&dir, 2_000_000);
+    let child = start_run(&rt_square_lrf(), &dir, 2_000_000);
     let out = signal_and_wait(child, "KILL");
     assert_eq!(out.status.code(), None, "killed by the signal");
     assert!(!dir.join("summary.json").exists());
@@ -162,7 +111,7 @@ fn after_sigkill_the_salvage_reads_the_mcap_to_its_last_chunk() {
 #[test]
 fn a_file_as_sigkill_leaves_it_loses_at_most_5_s_of_simulated_time() {
     let dir = temp_dir("sigstop");
-    let child = start_run(&dir, 2_000_000);
+    let child = start_run(&rt_square_lrf(), &dir, 2_000_000);
     let kill = |signal: &str| {
         let ok = std::process::Command::new("kill")
             .args([&format!("-{signal}"), &child.id().to_string()])

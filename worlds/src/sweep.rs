@@ -476,7 +476,11 @@ impl Reader<'_> {
         let world_as_written = self.string(world_item, &hp.key("world"))?;
         let world = dir.join(&world_as_written);
         let world_text = crate::read_file(&world).map_err(|e| {
-            self.out_of_range(&world_item.span(), &hp.key("world"), format!("world file {e}"))
+            let message = match e {
+                WorldError::Io { file, reason } => format!("cannot read world file {file}: {reason}"),
+                other => format!("world file {other}"),
+            };
+            self.out_of_range(&world_item.span(), &hp.key("world"), message)
         })?;
         let world_file = world.display().to_string();
 

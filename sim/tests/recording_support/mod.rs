@@ -3,8 +3,9 @@
 #![allow(dead_code, clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Child, Command, Output, Stdio};
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
 
 /// The `mrl` binary under test.
 pub fn mrl() -> Command {
@@ -103,4 +104,57 @@ pub fn number_after(text: &str, key: &str) -> f64 {
         .next()
         .and_then(|v| v.parse().ok())
         .unwrap_or_else(|| panic!("no number on {line:?}"))
+}
+
+/// Starts `mrl run WORLD` for an hour into `dir` and waits until its MCAP holds `bytes` (a
+/// few chunks: the run is well under way, whatever the machine's load).
+pub fn start_run(world: &Path, dir: &Path, bytes: u64) -> Child {
+    let mut child = mrl()
+        .args([
+            "run",
+            world.to_str().unwrap(),
+            "--quiet",
+            "--duration",
+            "3600",
+            "--out",
+        ])
+        .arg(dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    let mcap = dir.join("run.mcap");
+    while std::fs::metadata(&mcap).map_or(0, |m| m.len()) < bytes {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before the signal"
+        );
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "the run wrote too little"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child
+}
+
+/// Sends `signal` (`TERM`, `HUP`, `INT`, `KILL`) to the child and waits for it to exit.
+pub fn signal_and_wait(mut child: Child, signal: &str) -> Output {
+    let killed = std::process::Command::new("kill")
+        .args([&format!("-{signal}"), &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success(), "kill -{signal} failed");
+    let started = Instant::now();
+    loop {
+        if child.try_wait().unwrap().is_some() {
+            return child.wait_with_output().unwrap();
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(60),
+            "the run did not stop after SIG{signal}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
 }

@@ -293,8 +293,11 @@ fn failing_runs_and_claims_are_recorded_reported_and_fail_the_sweep() {
         refused.contains("sensors.camera.range_sigma_m: must be zero or positive, got -1"),
         "{refused}"
     );
-    let at_run_time = records[4]["error"].as_str().unwrap();
-    assert!(at_run_time.contains("must be finite"), "{at_run_time}");
+    let too_high = records[4]["error"].as_str().unwrap();
+    assert!(
+        too_high.contains("quadrotor.start.z_m: must be in [0, 1000], got 1000000000"),
+        "{too_high}"
+    );
 
     let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
     for needle in [
@@ -323,9 +326,9 @@ fn failing_runs_and_claims_are_recorded_reported_and_fail_the_sweep() {
             scratch("failing-alone").to_str().unwrap(),
         ])
         .collect::<Vec<_>>());
-    assert_eq!(alone.status.code(), Some(1), "{}", text(&alone));
+    assert_eq!(alone.status.code(), Some(2), "{}", text(&alone));
     assert!(
-        String::from_utf8_lossy(&alone.stderr).contains("must be finite"),
+        String::from_utf8_lossy(&alone.stderr).contains("quadrotor.start.z_m: must be in [0, 1000]"),
         "{}",
         text(&alone)
     );

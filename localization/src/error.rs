@@ -61,6 +61,29 @@ pub enum LocalizationError {
         /// How many were given.
         got: usize,
     },
+    /// More stations than the triad enumeration takes ([`crate::triad::MAX_STATIONS`]).
+    #[error("at most {max} stations (C({max},3) triads), got {got}")]
+    TooManyStations {
+        /// The limit.
+        max: usize,
+        /// How many were given.
+        got: usize,
+    },
+    /// A Monte Carlo solvability map whose sample bank (samples × triads draws, 48 bytes each)
+    /// would exceed [`crate::solvability::MAX_BANK_DRAWS`].
+    #[error(
+        "a Monte Carlo map of {samples} samples per point for {triads} triads keeps {} draws, more \
+         than the {max_draws} (48 bytes each) it may: use fewer samples or fewer stations",
+        samples.saturating_mul(*triads)
+    )]
+    MonteCarloTooLarge {
+        /// Samples per point asked for.
+        samples: usize,
+        /// Triads of the map.
+        triads: usize,
+        /// The limit on samples × triads.
+        max_draws: usize,
+    },
     /// A measurement was rejected by the Mahalanobis (NIS) gate.
     #[error("measurement gated out: NIS {nis:.3} > threshold {threshold:.3}")]
     Gated {

@@ -147,6 +147,11 @@ impl Iterator for TriadIter {
     }
 }
 
+/// The most robots (stations) whose triads this crate enumerates: C(32,3) = 4,960 triads, each
+/// a map layer or a candidate that triad selection scores every MRL step, so memory and time
+/// stay bounded (a 64-robot formation would score 41,664 triads per step).
+pub const MAX_STATIONS: usize = 32;
+
 /// All C(n,3) triads of `n_robots` robots in Table 9.1 order (Eq. 8.1).
 pub fn all_triads(n_robots: usize) -> Vec<Triad> {
     TriadIter::new(n_robots).collect()

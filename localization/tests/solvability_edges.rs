@@ -6,9 +6,10 @@
 
 use localization::LocalizationError;
 use localization::solvability::{
-    MAX_SAMPLES, MapParams, Method, NoiseParams, SampleBank, SolvabilityMapper, TriadBank, TriadUncertainty,
-    solvability, solvability_exact_mc, solvability_pairwise_mc,
+    MAX_BANK_DRAWS, MAX_SAMPLES, MapParams, Method, NoiseParams, SampleBank, SolvabilityMapper, TriadBank,
+    TriadUncertainty, solvability, solvability_exact_mc, solvability_pairwise_mc,
 };
+use localization::triad::MAX_STATIONS;
 use localization::trilateration::{TrilaterationConfig, trilaterate};
 use nalgebra::{Matrix3, Vector3};
 use rand::SeedableRng;
@@ -61,6 +62,46 @@ fn sample_counts_above_max_samples_are_typed_errors() {
     assert!(invalid_samples(SolvabilityMapper::new(&st, &params)));
     // The cap itself is accepted (no allocation for fresh draws: one point).
     assert_eq!(MAX_SAMPLES, 10_000_000);
+}
+
+/// 1,000 stations aborted on a 4 GiB triad table, and a Monte Carlo map keeps samples × triads
+/// draws: both are typed errors before anything is allocated.
+#[test]
+fn station_counts_and_bank_sizes_beyond_the_limits_are_typed_errors() {
+    let ring = |n: usize| -> Vec<Vector3<f64>> {
+        (0..n)
+            .map(|k| {
+                let a = k as f64 * 0.2;
+                Vector3::new(3.0 * a.cos(), 3.0 * a.sin(), 0.0)
+            })
+            .collect()
+    };
+    let exact = MapParams::default();
+    assert!(SolvabilityMapper::new(&ring(MAX_STATIONS), &exact).is_ok());
+    for n in [MAX_STATIONS + 1, 1000] {
+        match SolvabilityMapper::new(&ring(n), &exact) {
+            Err(LocalizationError::TooManyStations { max, got }) => {
+                assert_eq!((max, got), (MAX_STATIONS, n));
+            }
+            other => panic!("{n} stations: {other:?}"),
+        }
+    }
+    // Ten stations make 120 triads: the largest sample count within the bank limit is accepted.
+    let per_triad = MAX_BANK_DRAWS / 120;
+    let mc = |samples| MapParams {
+        method: Method::ExactMc,
+        samples,
+        ..MapParams::default()
+    };
+    match SolvabilityMapper::new(&ring(10), &mc(per_triad + 1)) {
+        Err(LocalizationError::MonteCarloTooLarge {
+            samples,
+            triads,
+            max_draws,
+        }) => assert_eq!((samples, triads, max_draws), (per_triad + 1, 120, MAX_BANK_DRAWS)),
+        other => panic!("{other:?}"),
+    }
+    assert!(SolvabilityMapper::new(&ring(10), &mc(1000)).is_ok());
 }
 
 /// All four methods by fresh draws and by the common-random-number bank.

@@ -116,6 +116,17 @@ fn png_heatmap_is_written() {
 fn bad_input_exits_2_with_a_message_naming_the_problem() {
     let grid = ["--x", "0:1:1", "--y", "0:0:1", "--z", "1"];
     let missing = tmp("does-not-exist.csv");
+    let ring = |n: usize| -> String {
+        (0..n)
+            .map(|k| {
+                let a = k as f64 * 0.2;
+                format!("{:.3},{:.3},0", 3.0 * a.cos(), 3.0 * a.sin())
+            })
+            .collect::<Vec<_>>()
+            .join(";")
+    };
+    // 1,000 stations aborted on a 4 GiB triad table; 33 are one more than the triads enumerated.
+    let (thirty_three, thousand, ten) = (ring(33), ring(1000), ring(10));
     let cases: Vec<(Vec<&str>, &str)> = vec![
         (vec!["--stations", "0,0,0;1,0,0"], "at least 3 stations, got 2"),
         (
@@ -138,6 +149,18 @@ fn bad_input_exits_2_with_a_message_naming_the_problem() {
         (
             vec!["--stations", CASE_A, "--triads", "124"],
             "invalid triad f124",
+        ),
+        (
+            vec!["--stations", &thirty_three],
+            "at most 32 stations (C(32,3) triads), got 33",
+        ),
+        (
+            vec!["--stations", &thousand],
+            "at most 32 stations (C(32,3) triads), got 1000",
+        ),
+        (
+            vec!["--stations", &ten, "--method", "exact-mc", "--samples", "1000000"],
+            "1000000 samples per point for 120 triads keeps 120000000 draws",
         ),
     ];
     for (mut args, want) in cases {

@@ -47,7 +47,7 @@ pub use walls::{
     Corridor, DEFAULT_WALL_HEIGHT_M, DEFAULT_WALL_THICKNESS_M, MAX_CORRIDOR_TURN_DEG, Wall, WallSegment,
 };
 pub use wheel_contact::{DEFAULT_CORRELATION_LENGTH_M, DEFAULT_RADIUS_SIGMA, MAX_RADIUS_SIGMA, WheelContact};
-pub use world::{PATH_CHECK_STEP_S, PHYSICS_STEPS_S, World, WorldSettings};
+pub use world::{MAX_ROBOTS, MAX_WALLS, PATH_CHECK_STEP_S, PHYSICS_STEPS_S, World, WorldSettings};
 
 /// Directory of the shipped world files (this crate's directory, absolute, fixed at build time).
 pub const WORLDS_DIR: &str = env!("CARGO_MANIFEST_DIR");

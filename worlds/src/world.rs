@@ -3,6 +3,7 @@
 
 use std::path::Path;
 
+use nalgebra::Vector3;
 use robots::RobotsError;
 use robots::scan_match::{ScanMatcher, Segment};
 use serde::Deserialize;
@@ -25,6 +26,14 @@ use crate::walls::{Corridor, Wall, WallSegment};
 /// Time step at which robot paths are sampled for the wall check of [`World::from_str`] \[s\]
 /// (0.5 cm of travel at the thesis' 0.1 m/s).
 pub const PATH_CHECK_STEP_S: f64 = 0.05;
+
+/// The most `[[robot]]`s a world may have: the triads the `localization` crate enumerates
+/// ([`localization::triad::MAX_STATIONS`]).
+pub const MAX_ROBOTS: usize = localization::triad::MAX_STATIONS;
+
+/// The most wall segments a world may have, `[[wall]]`s and corridor walls together: every one
+/// is a collider, four scan-matcher faces and a term of the path checks at check time.
+pub const MAX_WALLS: usize = 256;
 
 /// Physics steps the simulator supports \[s\].
 pub const PHYSICS_STEPS_S: [f64; 2] = [0.001, 0.002];
@@ -168,6 +177,7 @@ impl World {
         let step_s = self.validate_settings(&root.key("world"))?;
         let duration_s = self.settings.duration_s;
         self.floor.validate(&root.key("floor"))?;
+        self.check_sizes()?;
         for (i, wall) in self.walls.iter().enumerate() {
             wall.validate(&root.key("wall").index(i))?;
         }
@@ -196,6 +206,7 @@ impl World {
         }
         self.check_overlaps()?;
         self.check_paths_clear_of_walls()?;
+        self.check_quadrotor_clear_of_walls()?;
         self.check_scan_matcher()?;
         self.check_needs()
     }
@@ -234,6 +245,43 @@ impl World {
         }
         check::step_rate(&path.key("robot_loop_hz"), s.robot_loop_hz, s.physics_step_s)?;
         Ok(s.physics_step_s)
+    }
+
+    /// At most [`MAX_ROBOTS`] robots and [`MAX_WALLS`] wall segments (`[[wall]]`s plus the walls
+    /// the `[[corridor]]`s expand to), so a run's memory and time stay bounded; reported at the
+    /// first table beyond the limit.
+    fn check_sizes(&self) -> Check {
+        let root = FieldPath::root();
+        if self.robots.len() > MAX_ROBOTS {
+            return Err(check::out_of_range(
+                root.key("robot").index(MAX_ROBOTS),
+                format!(
+                    "at most {MAX_ROBOTS} [[robot]]s, got {}: triad selection scores all C(n,3) \
+                     triads every MRL step",
+                    self.robots.len()
+                ),
+            ));
+        }
+        if self.walls.len() > MAX_WALLS {
+            return Err(check::out_of_range(
+                root.key("wall").index(MAX_WALLS),
+                format!("at most {MAX_WALLS} walls, got {} [[wall]]s", self.walls.len()),
+            ));
+        }
+        let mut count = self.walls.len();
+        for (k, corridor) in self.corridors.iter().enumerate() {
+            count += corridor.wall_segments().map_or(0, |w| w.len());
+            if count > MAX_WALLS {
+                return Err(check::out_of_range(
+                    root.key("corridor").index(k),
+                    format!(
+                        "at most {MAX_WALLS} walls, and the [[wall]]s with the [[corridor]]s up to \
+                         this one make {count}"
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// Robot ids must be 1, 2, ..., n in file order: triads (`f123`, the numbers of a
@@ -427,6 +475,67 @@ impl World {
                         ));
                     }
                 }
+            }
+        }
+        Ok(())
+    }
+
+    /// The quadrotor's start and its reference path, sampled every [`PATH_CHECK_STEP_S`] up to
+    /// the path's end or the world's duration, must keep its body out of every wall: below a
+    /// wall's top, the body's square (half side `arm_length_m / sqrt 2`, as the simulator builds
+    /// it) may not reach the wall's box. A quadrotor started or held inside a wall is pushed out
+    /// by the contact solver or stuck, which no world means.
+    fn check_quadrotor_clear_of_walls(&self) -> Check {
+        let Some(quad) = &self.quadrotor else {
+            return Ok(());
+        };
+        let walls = self.named_walls();
+        if walls.is_empty() {
+            return Ok(());
+        }
+        let body_half_m = quad.params.arm_length_m * std::f64::consts::FRAC_1_SQRT_2;
+        let inside = |p: Vector3<f64>| {
+            walls.iter().find_map(
+                |NamedWall {
+                     source, segment: w, ..
+                 }| {
+                    let d = w.centreline_distance_m(p.x, p.y);
+                    (p.z < w.height_m && d < body_half_m + w.thickness_m / 2.0).then(|| (source.clone(), d))
+                },
+            )
+        };
+        let quad_path = FieldPath::root().key("quadrotor");
+        let s = &quad.start;
+        if let Some((source, d)) = inside(Vector3::new(s.x_m, s.y_m, s.z_m)) {
+            return Err(check::inconsistent(
+                quad_path.key("start"),
+                format!(
+                    "the quadrotor starts at ({:.3}, {:.3}, {:.3}) m, {d:.3} m from the centreline \
+                     of {source} and below its top: its body (half side {body_half_m:.3} m) is \
+                     inside the wall",
+                    s.x_m, s.y_m, s.z_m
+                ),
+            ));
+        }
+        let end_s = quad
+            .path
+            .duration_s()
+            .map_or(self.settings.duration_s, |d| d.min(self.settings.duration_s));
+        // The duration is validated to be at most 1e6 s, so the count is small and exact.
+        let steps = (end_s / PATH_CHECK_STEP_S).ceil() as usize;
+        for k in 0..=steps {
+            let t_s = (k as f64 * PATH_CHECK_STEP_S).min(end_s);
+            let p = quad.path.sample(t_s).position;
+            if let Some((source, d)) = inside(p) {
+                return Err(check::inconsistent(
+                    quad_path.key("path"),
+                    format!(
+                        "the quadrotor's path reaches ({:.3}, {:.3}, {:.3}) m at t = {t_s:.2} s, \
+                         {d:.3} m from the centreline of {source} and below its top: its body \
+                         (half side {body_half_m:.3} m) would be inside the wall",
+                        p.x, p.y, p.z
+                    ),
+                ));
             }
         }
         Ok(())

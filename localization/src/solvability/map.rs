@@ -11,12 +11,17 @@ use rayon::prelude::*;
 use serde::Deserialize;
 
 use super::bank::{SampleBank, TriadBank};
-use super::{Method, NoiseParams, TriadUncertainty, solvability_exact, solvability_pairwise};
-use crate::triad::{Triad, all_triads};
+use super::{MAX_SAMPLES, Method, NoiseParams, TriadUncertainty, solvability_exact, solvability_pairwise};
+use crate::triad::{MAX_STATIONS, Triad, all_triads};
 use crate::{LocalizationError, Result};
 
 /// Most points one grid may have (about 1 GB of output).
 const MAX_GRID_POINTS: usize = 50_000_000;
+
+/// The most Monte Carlo draws a map keeps, samples per point × triads: each triad's bank holds
+/// six f64 per sample (48 bytes), so this caps the banks at about 1 GB (the thesis' 1000 samples
+/// for 10 triads are 10,000).
+pub const MAX_BANK_DRAWS: usize = 20_000_000;
 
 /// How a map is computed.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -234,6 +239,12 @@ impl SolvabilityMapper {
         if n < 3 {
             return Err(LocalizationError::TooFewStations { needed: 3, got: n });
         }
+        if n > MAX_STATIONS {
+            return Err(LocalizationError::TooManyStations {
+                max: MAX_STATIONS,
+                got: n,
+            });
+        }
         if station_cov.len() != n {
             return Err(LocalizationError::InvalidParameter {
                 name: "station_cov",
@@ -260,6 +271,15 @@ impl SolvabilityMapper {
                 v
             }
         };
+        // A count beyond `MAX_SAMPLES` is refused by the bank's own check, below.
+        let bank_draws = params.samples.saturating_mul(chosen.len());
+        if params.method.is_monte_carlo() && params.samples <= MAX_SAMPLES && bank_draws > MAX_BANK_DRAWS {
+            return Err(LocalizationError::MonteCarloTooLarge {
+                samples: params.samples,
+                triads: chosen.len(),
+                max_draws: MAX_BANK_DRAWS,
+            });
+        }
         let bank = if params.method.is_monte_carlo() {
             let mut rng = Xoshiro256PlusPlus::seed_from_u64(params.seed);
             Some(SampleBank::draw(stations, station_cov, params.samples, &mut rng)?)

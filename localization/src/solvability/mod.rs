@@ -27,7 +27,9 @@ mod sampler;
 pub use bank::{SampleBank, TriadBank};
 pub use exact::solvability_exact;
 pub use exact_mc::solvability_exact_mc;
-pub use map::{GridAxis, MapGrid, MapParams, SolvabilityMap, SolvabilityMapper, solvability_map};
+pub use map::{
+    GridAxis, MAX_BANK_DRAWS, MapGrid, MapParams, SolvabilityMap, SolvabilityMapper, solvability_map,
+};
 pub use method::{Method, UnknownMethod, solvability};
 pub use noise::{COLLINEAR_TOLERANCE, FAR_RECEIVER_SIDES, MAX_SIGMA_M, NoiseParams, TriadUncertainty};
 pub use pairwise::{pair_probability, solvability_pairwise};

@@ -2,8 +2,9 @@
 //! /dev/zero` hung (the world file was read whole, unbounded); invalid UTF-8 gave no line;
 //! "no such file" printed its reason twice (the I/O error was both in the message and its
 //! source); a PNG path that cannot be written printed a Rust debug struct after the work;
-//! an `--out` that cannot be written failed only after the run; and a world without
-//! localisation wrote no summary.json.
+//! an `--out` that cannot be written failed only after the run; a world without
+//! localisation wrote no summary.json; and a FIFO with no writer blocked `check` forever (the
+//! open waited for a writer).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod recording_support;
@@ -29,6 +30,47 @@ fn an_endless_file_fails_fast_with_one_line() {
             "mrl: /dev/zero: not read: larger than 1048576 bytes (1 MiB), the most a world or sweep file may have"
         );
     }
+}
+
+/// A FIFO with no writer blocked `mrl check` in its `open` forever; now it is refused at once.
+/// A pipe with a writer still reads as a file.
+#[test]
+fn a_fifo_without_a_writer_fails_fast_and_one_with_a_writer_is_read() {
+    let dir = temp_dir("fifo");
+    let fifo = dir.join("world.toml");
+    let made = std::process::Command::new("mkfifo").arg(&fifo).status().unwrap();
+    assert!(made.success(), "mkfifo");
+    let file = fifo.to_str().unwrap();
+    let started = Instant::now();
+    let (out, _, stderr) = run_mrl(&["check", file]);
+    assert!(
+        started.elapsed() < Duration::from_secs(5),
+        "took {:?}",
+        started.elapsed()
+    );
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert_eq!(
+        stderr.trim_end(),
+        format!(
+            "mrl: {file}: not read: a FIFO with no writer (nothing was writing to it when it was opened)"
+        )
+    );
+
+    // A pipe whose writer is connected before mrl opens it (bash's process substitution) reads
+    // as the file it carries.
+    let hover = worlds::shipped_world_path("hover.toml");
+    let out = std::process::Command::new("bash")
+        .args(["-c", "\"$0\" check <(cat \"$1\")", env!("CARGO_BIN_EXE_mrl")])
+        .arg(&hover)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout} {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains(": ok (3 robots, 30 s, step 2 ms)"), "{stdout}");
 }
 
 /// Invalid UTF-8 said "stream did not contain valid UTF-8" twice, with no line: the text was

@@ -30,7 +30,8 @@ impl fmt::Display for Location {
 
 /// Everything that can be wrong with a world file.
 ///
-/// Every variant but [`WorldError::Io`], [`WorldError::TooLarge`] and [`WorldError::Encoding`]
+/// Every variant but [`WorldError::Io`], [`WorldError::TooLarge`], [`WorldError::NothingToRead`]
+/// and [`WorldError::Encoding`]
 /// (which name the file, or its line and column) displays as ONE line
 /// `FILE:LINE:COLUMN: FIELD.PATH: MESSAGE`, e.g.
 /// `worlds/bad.toml:12:5: robot[2].geometry.wheel_radius_m: must be positive, got -0.02`.
@@ -55,6 +56,15 @@ pub enum WorldError {
         file: String,
         /// The limit, bytes.
         limit_bytes: u64,
+    },
+    /// A FIFO or pipe that gave no bytes: nothing was writing to it when it was opened, or its
+    /// writer sent nothing for [`crate::source::PIPE_WAIT_S`].
+    #[error("{file}: not read: {what}")]
+    NothingToRead {
+        /// The path that was read.
+        file: String,
+        /// What happened, in words.
+        what: String,
     },
     /// The file is not UTF-8 text.
     #[error(
@@ -144,7 +154,9 @@ impl WorldError {
     /// Where in the file the error is, if it is about the file's content.
     pub fn location(&self) -> Option<&Location> {
         match self {
-            Self::Io { .. } | Self::TooLarge { .. } | Self::Override { .. } => None,
+            Self::Io { .. } | Self::TooLarge { .. } | Self::NothingToRead { .. } | Self::Override { .. } => {
+                None
+            }
             Self::Encoding { at, .. } => Some(at),
             Self::Syntax { at, .. }
             | Self::UnknownField { at, .. }
@@ -158,7 +170,11 @@ impl WorldError {
     /// The field path the error is about (see [`crate::FieldPath`]), if it is about the content.
     pub fn field(&self) -> Option<&str> {
         match self {
-            Self::Io { .. } | Self::TooLarge { .. } | Self::Override { .. } | Self::Encoding { .. } => None,
+            Self::Io { .. }
+            | Self::TooLarge { .. }
+            | Self::NothingToRead { .. }
+            | Self::Override { .. }
+            | Self::Encoding { .. } => None,
             Self::Syntax { field, .. }
             | Self::UnknownField { field, .. }
             | Self::MissingField { field, .. }

@@ -1,26 +1,68 @@
 //! Reading a world or sweep file as text: at most [`MAX_FILE_BYTES`] (so a device or a huge
-//! file fails at once instead of filling memory), and UTF-8 checked with the line, column and
-//! byte of the first invalid byte.
+//! file fails at once instead of filling memory), never waiting forever on a FIFO, and UTF-8
+//! checked with the line, column and byte of the first invalid byte.
 
-use std::io::Read;
+use std::fs::OpenOptions;
+use std::io::{ErrorKind, Read};
+use std::os::unix::fs::{FileTypeExt, OpenOptionsExt};
 use std::path::Path;
+use std::time::{Duration, Instant};
 
 use crate::error::{Location, WorldError};
 
 /// The largest world or sweep file read, bytes (1 MiB; the shipped worlds are under 10 KiB).
 pub const MAX_FILE_BYTES: u64 = 1 << 20;
 
+/// How long a pipe or FIFO whose writer is connected may stay silent before the read gives up \[s\].
+pub const PIPE_WAIT_S: f64 = 10.0;
+
 /// Reads the file at `path` as UTF-8 text; errors name the file as `path` displays.
+///
+/// The file is opened non-blocking, so a FIFO with no writer does not block the open: it reads as
+/// empty and is refused with [`WorldError::NothingToRead`], as is a pipe whose writer stays silent
+/// for [`PIPE_WAIT_S`]. Pipes with a writer (`mrl check <(sed ... w.toml)`) read as usual.
 pub fn read_file(path: &Path) -> Result<String, WorldError> {
     let file = path.display().to_string();
     let io = |source: std::io::Error| WorldError::Io {
         file: file.clone(),
         reason: source,
     };
-    let mut bytes = Vec::new();
-    std::fs::File::open(path)
-        .and_then(|f| f.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes))
+    let mut f = OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NONBLOCK)
+        .open(path)
         .map_err(io)?;
+    let is_pipe = f.metadata().map_err(io)?.file_type().is_fifo();
+    let mut bytes = Vec::new();
+    let mut buf = vec![0u8; 64 * 1024];
+    let wait = Duration::from_secs_f64(PIPE_WAIT_S);
+    let mut last_data = Instant::now();
+    while bytes.len() as u64 <= MAX_FILE_BYTES {
+        match f.read(&mut buf) {
+            Ok(0) => break,
+            Ok(n) => {
+                bytes.extend_from_slice(&buf[..n]);
+                last_data = Instant::now();
+            }
+            Err(e) if e.kind() == ErrorKind::Interrupted => {}
+            Err(e) if e.kind() == ErrorKind::WouldBlock => {
+                if last_data.elapsed() > wait {
+                    return Err(WorldError::NothingToRead {
+                        file,
+                        what: format!("its writer sent nothing for {PIPE_WAIT_S} s"),
+                    });
+                }
+                std::thread::sleep(Duration::from_millis(2));
+            }
+            Err(e) => return Err(io(e)),
+        }
+    }
+    if is_pipe && bytes.is_empty() {
+        return Err(WorldError::NothingToRead {
+            file,
+            what: "a FIFO with no writer (nothing was writing to it when it was opened)".into(),
+        });
+    }
     if bytes.len() as u64 > MAX_FILE_BYTES {
         return Err(WorldError::TooLarge {
             file,

@@ -231,11 +231,98 @@ fn merge_under<'a>(table: &mut DeTable<'a>, defaults: &DeTable<'a>, top: bool) {
 fn syntax_error(text: &str, file: &str, error: &toml::de::Error) -> WorldError {
     let span = error.span().unwrap_or(0..0);
     let (partial, _) = DeTable::parse_recoverable(text);
-    let path = path_at(partial.get_ref(), &span);
+    let path = duplicate_key_path(text, partial.get_ref(), &span, error.message())
+        .unwrap_or_else(|| path_at(partial.get_ref(), &span));
     WorldError::Syntax {
         at: location(text, file, span.start),
         field: path.to_string(),
         message: error.message().to_owned(),
+    }
+}
+
+/// The path of a duplicate key in a table body (`start_m` written twice under one `[[wall]]`):
+/// the table that holds it and the key at `span`. The recoverable parse keeps only the first
+/// definition, so the node nearest the span is the key *before* the duplicate, a wrong name. A
+/// duplicate table header (`[world]` twice) keeps the nearest-node path, which is right there.
+fn duplicate_key_path(
+    text: &str,
+    root: &DeTable<'_>,
+    span: &Range<usize>,
+    message: &str,
+) -> Option<FieldPath> {
+    if !message.starts_with("duplicate key") {
+        return None;
+    }
+    let key = text.get(span.clone())?.trim();
+    let line_start = text[..span.start].rfind('\n').map_or(0, |i| i + 1);
+    if key.is_empty() || text[line_start..span.start].trim_start().starts_with('[') {
+        return None;
+    }
+    let mut finder = TableFinder {
+        text,
+        target: span.start,
+        inline: None,
+        header: None,
+    };
+    finder.visit_table(root, &mut FieldPath::root());
+    let mut path = finder
+        .inline
+        .map(|(_, p)| p)
+        .or(finder.header.map(|(_, p)| p))
+        .unwrap_or_default();
+    for part in key.split('.') {
+        path.push(Segment::Key(part.trim().trim_matches('"').to_string()));
+    }
+    Some(path)
+}
+
+/// Finds the table whose body holds byte `target`: the innermost inline table (`{ ... }`) whose
+/// span contains it, else the table header (`[a]`, `[[a]]`) starting last before it.
+struct TableFinder<'t> {
+    text: &'t str,
+    target: usize,
+    /// Innermost inline table containing the target: its span length and path.
+    inline: Option<(usize, FieldPath)>,
+    /// Header table starting last at or before the target: its start and path.
+    header: Option<(usize, FieldPath)>,
+}
+
+impl TableFinder<'_> {
+    fn visit_table(&mut self, table: &DeTable<'_>, path: &mut FieldPath) {
+        for (key, value) in table.iter() {
+            path.push(Segment::Key(key.get_ref().to_string()));
+            self.visit_value(value, path);
+            path.pop();
+        }
+    }
+
+    fn visit_value(&mut self, value: &Spanned<DeValue<'_>>, path: &mut FieldPath) {
+        match value.get_ref() {
+            DeValue::Table(table) => {
+                let span = value.span();
+                let opens = self.text.get(span.start..).and_then(|t| t.chars().next());
+                if opens == Some('{') && span.start <= self.target && self.target < span.end {
+                    let len = span.end - span.start;
+                    if self.inline.as_ref().is_none_or(|(l, _)| len <= *l) {
+                        self.inline = Some((len, path.clone()));
+                    }
+                } else if opens == Some('[')
+                    && span.start <= self.target
+                    && self.header.as_ref().is_none_or(|(s, _)| span.start >= *s)
+                {
+                    self.header = Some((span.start, path.clone()));
+                }
+                self.visit_table(table, path);
+            }
+            DeValue::Array(array) => {
+                for (i, item) in array.iter().enumerate() {
+                    path.push(Segment::Index(i));
+                    self.visit_value(item, path);
+                    path.pop();
+                }
+            }
+            _ => {}
+        }
     }
 }
 

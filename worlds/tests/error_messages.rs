@@ -579,3 +579,30 @@ fn formation_control_needs_exactly_three_robots() {
         "{err}"
     );
 }
+
+/// A duplicate key under an array-of-tables entry named the key *before* it (deleting the second
+/// `[[wall]]` header of rt_square_lrf reported `wall[1].end_m[2]`): the recoverable parse keeps
+/// the first definition only, and the nearest node to the error was the previous value.
+#[test]
+fn a_duplicate_key_names_itself_and_its_table() {
+    let shipped = worlds::read_file(&worlds::shipped_world_path("rt_square_lrf.toml")).unwrap();
+    let second_wall = shipped.match_indices("[[wall]]").nth(1).unwrap().0;
+    let text = format!(
+        "{}{}",
+        &shipped[..second_wall],
+        &shipped[second_wall + "[[wall]]\n".len()..]
+    );
+    let err = World::from_str(&text, "rt_square_lrf.toml").unwrap_err();
+    let dup_line = text[..second_wall].lines().count() + 1;
+    assert_names(&err, "rt_square_lrf.toml", dup_line, "wall[1].start_m");
+    assert!(err.to_string().ends_with("duplicate key"), "{err}");
+
+    // In an inline table, and in the first table, the path is the same key.
+    let inline = BASE.replacen("z_m = 1.5 }", "z_m = 1.5, z_m = 2.0 }", 1);
+    assert_ne!(inline, BASE, "BASE has an inline quadrotor start");
+    let err = World::from_str(&inline, "inline.toml").unwrap_err();
+    assert_eq!(err.field(), Some("quadrotor.start.z_m"), "{err}");
+    let twice = BASE.replacen("duration_s = 60.0", "duration_s = 60.0\nduration_s = 6.0", 1);
+    let err = World::from_str(&twice, "twice.toml").unwrap_err();
+    assert_eq!(err.field(), Some("world.duration_s"), "{err}");
+}

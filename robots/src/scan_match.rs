@@ -16,7 +16,14 @@
 use crate::RobotsError;
 use crate::robot_ekf::wrap_angle;
 use nalgebra::{Matrix3, Vector2, Vector3};
+use segment_grid::SegmentGrid;
 use std::fmt;
+
+#[cfg(test)]
+mod reference;
+mod segment_grid;
+#[cfg(test)]
+mod tests;
 
 /// One visible wall face as a 2D line segment in the world frame \[m\].
 ///
@@ -354,6 +361,79 @@ struct PreparedSegment {
     length: f64,
 }
 
+impl PreparedSegment {
+    /// Squared distance, residual and residual gradient of `q` \[m, world frame\] if it is nearer
+    /// than `sqrt(best_sq)`: the residual is signed along `normal` between the ends, and the
+    /// distance to the nearer end beyond them.
+    #[inline(always)]
+    fn closer_than(&self, q: &Vector2<f64>, best_sq: f64) -> Option<(f64, f64, Vector2<f64>)> {
+        let aq = q - self.start;
+        let line = self.normal.dot(&aq);
+        if line * line >= best_sq {
+            return None;
+        }
+        let along = self.dir.dot(&aq);
+        let (d_sq, residual, u) = if along < 0.0 {
+            let d_sq = aq.norm_squared();
+            (d_sq, d_sq.sqrt(), aq)
+        } else if along > self.length {
+            let e = q - self.end;
+            let d_sq = e.norm_squared();
+            (d_sq, d_sq.sqrt(), e)
+        } else {
+            (line * line, line, self.normal)
+        };
+        if d_sq < best_sq {
+            // For an end point the gradient of the distance is the unit vector from it.
+            let u = if along < 0.0 || along > self.length {
+                if residual > 1e-12 {
+                    u / residual
+                } else {
+                    self.normal
+                }
+            } else {
+                u
+            };
+            Some((d_sq, residual, u))
+        } else {
+            None
+        }
+    }
+}
+
+/// Per-scan constants of one segment for the see-through test from one sensor position.
+#[derive(Debug, Clone, Copy)]
+struct RayConstants {
+    /// Index of the segment in [`ScanMatcher::segments`].
+    index: usize,
+    /// `end - start`.
+    e: Vector2<f64>,
+    /// `start - origin`.
+    ao: Vector2<f64>,
+    /// `cross(ao, e)`: the ray parameter of the crossing times `cross(dir, e)`.
+    tn: f64,
+}
+
+impl RayConstants {
+    /// `false` only if [`Segment::ray_hit`] from the same origin along `dir` misses, or hits at a
+    /// ray parameter `t >= limit` (`0 < limit <= 1`). Decided from the signs and sizes of the
+    /// numerators and the denominator of `t` and `u`, without dividing; each test is exact in
+    /// floating point: the quotient's sign, and `|n| > |d| x` giving `n / d >= x` after rounding
+    /// (with a relative pad of 1e-12 over the rounding of `|d| x`).
+    #[inline(always)]
+    fn may_hit(&self, dir: &Vector2<f64>, limit: f64) -> bool {
+        let denom = dir.x * self.e.y - dir.y * self.e.x;
+        let un = self.ao.x * dir.y - self.ao.y * dir.x;
+        let parallel = denom.abs() < 1e-12 || denom.is_nan();
+        let behind = self.tn * denom < 0.0;
+        let beyond_limit = self.tn.abs() >= denom.abs() * limit * (1.0 + 1e-12);
+        // The size bound keeps `u` from underflowing to -0, which `ray_hit` would accept.
+        let before_start = un * denom < 0.0 && un.abs() >= denom.abs() * 1e-280;
+        let past_end = un.abs() >= 2.0 * denom.abs();
+        !(parallel | behind | beyond_limit | before_start | past_end)
+    }
+}
+
 /// Sums of one association pass.
 #[derive(Debug, Clone, Copy)]
 struct Normal {
@@ -381,10 +461,23 @@ struct Normal {
 pub struct ScanMatcher {
     config: ScanMatchConfig,
     segments: Vec<PreparedSegment>,
+    /// The segments that can be within a gate of a point, for the nearest-segment search.
+    grid: SegmentGrid,
     /// Scratch: valid beam end points in the robot frame.
     points_in_robot: Vec<Vector2<f64>>,
     /// Sensor position in the robot frame of the scan in `points_in_robot`.
     sensor_xy_in_robot: Vector2<f64>,
+    /// `(first_angle_rad + k * angle_increment_rad).sin_cos()` for beam `k`, for the scan geometry
+    /// `beam_trig_key` (the two angles' bits): scans of one scanner share it.
+    beam_trig: Vec<(f64, f64)>,
+    beam_trig_key: Option<(u64, u64)>,
+    /// Scratch: [`RayConstants`] of the segments the see-through test can count.
+    ray_constants: Vec<RayConstants>,
+    /// Scratch: each return's ray from the sensor in the world frame, for the see-through test.
+    rays: Vec<Vector2<f64>>,
+    /// Tests only: run the kept brute-force passes (`reference.rs`) instead.
+    #[cfg(test)]
+    reference: bool,
 }
 
 impl ScanMatcher {
@@ -417,11 +510,20 @@ impl ScanMatcher {
                 length,
             });
         }
+        let ends: Vec<_> = segments.iter().map(|s| (s.start, s.end)).collect();
+        let grid = SegmentGrid::new(&ends, config.final_gate_m, config.initial_gate_m);
         Ok(Self {
             config,
             segments,
+            grid,
             points_in_robot: Vec::new(),
             sensor_xy_in_robot: Vector2::zeros(),
+            beam_trig: Vec::new(),
+            beam_trig_key: None,
+            ray_constants: Vec::new(),
+            rays: Vec::new(),
+            #[cfg(test)]
+            reference: false,
         })
     }
 
@@ -498,7 +600,8 @@ impl ScanMatcher {
             return Err(reject(ScanRejection::NonFiniteInput));
         }
         self.collect_points(scan);
-        let cfg = &self.config;
+        // A copy, as the see-through count below borrows the matcher's scratch mutably.
+        let cfg = &self.config.clone();
         let valid = self.points_in_robot.len();
         if valid < cfg.min_inliers {
             return Err(reject(ScanRejection::TooFewPoints {
@@ -596,17 +699,30 @@ impl ScanMatcher {
 
     /// Fills the scratch buffer with the valid beam end points in the robot frame.
     fn collect_points(&mut self, scan: &LrfScan<'_>) {
+        #[cfg(test)]
+        if self.reference {
+            self.collect_points_reference(scan);
+            return;
+        }
+        let key = (scan.first_angle_rad.to_bits(), scan.angle_increment_rad.to_bits());
+        if self.beam_trig_key != Some(key) {
+            self.beam_trig.clear();
+            self.beam_trig_key = Some(key);
+        }
+        for k in self.beam_trig.len()..scan.ranges_m.len() {
+            self.beam_trig
+                .push((scan.first_angle_rad + k as f64 * scan.angle_increment_rad).sin_cos());
+        }
         let (min_r, max_r) = (self.config.min_range_m, self.config.max_range_m);
         let (s_sin, s_cos) = scan.sensor_in_robot.z.sin_cos();
         let sensor_xy = scan.sensor_in_robot.xy();
         self.sensor_xy_in_robot = sensor_xy;
         self.points_in_robot.clear();
-        for (k, range) in scan.ranges_m.iter().enumerate() {
+        for (range, &(b_sin, b_cos)) in scan.ranges_m.iter().zip(&self.beam_trig) {
             let Some(r) = *range else { continue };
             if !(r.is_finite() && r >= min_r && r <= max_r) {
                 continue;
             }
-            let (b_sin, b_cos) = (scan.first_angle_rad + k as f64 * scan.angle_increment_rad).sin_cos();
             let p_sensor = Vector2::new(r * b_cos, r * b_sin);
             self.points_in_robot.push(
                 sensor_xy
@@ -620,23 +736,54 @@ impl ScanMatcher {
 
     /// Number of returns whose beam, cast from the sensor at `pose`, crosses a wall more than `margin`
     /// before reaching the return.
-    fn count_see_through(&self, pose: &Vector3<f64>, margin: f64) -> usize {
+    ///
+    /// Segments whose line lies farther from the sensor than any ray reaches are dropped for the
+    /// whole scan, the rest screened per ray without division ([`RayConstants::may_hit`]); only
+    /// the few that pass go through [`Segment::ray_hit`]. Each step only drops segments that
+    /// `ray_hit` would not count, so the count is that of testing them all.
+    fn count_see_through(&mut self, pose: &Vector3<f64>, margin: f64) -> usize {
+        #[cfg(test)]
+        if self.reference {
+            return self.count_see_through_reference(pose, margin);
+        }
         let (sin, cos) = pose.z.sin_cos();
         let rotate = |p: &Vector2<f64>| Vector2::new(cos * p.x - sin * p.y, sin * p.x + cos * p.y);
         let origin = pose.xy() + rotate(&self.sensor_xy_in_robot);
-        let mut count = 0;
+        self.rays.clear();
+        let mut reach: f64 = 0.0;
         for p in &self.points_in_robot {
             let ray = pose.xy() + rotate(p) - origin;
+            reach = reach.max(ray.x.abs()).max(ray.y.abs());
+            self.rays.push(ray);
+        }
+        self.ray_constants.clear();
+        for (index, s) in self.segments.iter().enumerate() {
+            let e = s.end - s.start;
+            let ao = s.start - origin;
+            let tn = ao.x * e.y - ao.y * e.x;
+            // Above `|cross(ray, e)|` for every ray, rounding included; `|tn|` beyond it puts the
+            // crossing at `t > 1` for every ray.
+            let denom_bound = reach * (e.x.abs() + e.y.abs()) * (1.0 + 1e-12);
+            if tn.abs() >= denom_bound {
+                continue;
+            }
+            self.ray_constants.push(RayConstants { index, e, ao, tn });
+        }
+        let mut count = 0;
+        for ray in &self.rays {
             let length = ray.norm();
             if length <= margin {
                 continue;
             }
             let limit = 1.0 - margin / length;
             // Along `ray`, t = 1 is the return.
-            let blocked = self.segments.iter().any(|s| {
-                Segment::new(s.start, s.end)
-                    .ray_hit(&origin, &ray)
-                    .is_some_and(|t| t < limit)
+            let blocked = self.ray_constants.iter().any(|c| {
+                c.may_hit(ray, limit)
+                    && self.segments.get(c.index).is_some_and(|s| {
+                        Segment::new(s.start, s.end)
+                            .ray_hit(&origin, ray)
+                            .is_some_and(|t| t < limit)
+                    })
             });
             count += usize::from(blocked);
         }
@@ -645,7 +792,15 @@ impl ScanMatcher {
 
     /// One association pass at `pose`: each point goes to its nearest segment if within `gate`;
     /// returns the Huber-weighted normal equations of the point-to-segment residuals.
+    ///
+    /// Only the segments the grid lists near the point are searched, in index order; the others
+    /// are farther than the gate, so the pick and every sum are those of a search over all.
     fn accumulate(&self, pose: &Vector3<f64>, gate: f64, noise: bool) -> Normal {
+        #[cfg(test)]
+        if self.reference {
+            return self.accumulate_reference(pose, gate, noise);
+        }
+        let lookup = self.grid.lookup(gate);
         let (sin, cos) = pose.z.sin_cos();
         let t = pose.xy();
         let huber_k = self.config.huber_k_m;
@@ -666,31 +821,12 @@ impl ScanMatcher {
             let q = rp + t;
             let mut best_sq = gate_sq;
             let mut best: Option<(f64, Vector2<f64>)> = None;
-            for s in &self.segments {
-                let aq = q - s.start;
-                let line = s.normal.dot(&aq);
-                if line * line >= best_sq {
+            for &id in lookup.near(&q) {
+                let Some(s) = self.segments.get(id as usize) else {
                     continue;
-                }
-                let along = s.dir.dot(&aq);
-                let (d_sq, residual, u) = if along < 0.0 {
-                    let d_sq = aq.norm_squared();
-                    (d_sq, d_sq.sqrt(), aq)
-                } else if along > s.length {
-                    let e = q - s.end;
-                    let d_sq = e.norm_squared();
-                    (d_sq, d_sq.sqrt(), e)
-                } else {
-                    (line * line, line, s.normal)
                 };
-                if d_sq < best_sq {
+                if let Some((d_sq, residual, u)) = s.closer_than(&q, best_sq) {
                     best_sq = d_sq;
-                    // For an end point the gradient of the distance is the unit vector from it.
-                    let u = if along < 0.0 || along > s.length {
-                        if residual > 1e-12 { u / residual } else { s.normal }
-                    } else {
-                        u
-                    };
                     best = Some((residual, u));
                 }
             }

@@ -231,8 +231,13 @@ fn merge_under<'a>(table: &mut DeTable<'a>, defaults: &DeTable<'a>, top: bool) {
 fn syntax_error(text: &str, file: &str, error: &toml::de::Error) -> WorldError {
     let span = error.span().unwrap_or(0..0);
     let (partial, _) = DeTable::parse_recoverable(text);
-    let path = duplicate_key_path(text, partial.get_ref(), &span, error.message())
+    let mut path = duplicate_key_path(text, partial.get_ref(), &span, error.message())
         .unwrap_or_else(|| path_at(partial.get_ref(), &span));
+    // A key cut short (`nt.` from a truncated comment, a stray `=`) parses as an empty key: the
+    // table it is in is the useful name.
+    while matches!(path.segments().last(), Some(Segment::Key(k)) if k.is_empty()) {
+        path.pop();
+    }
     WorldError::Syntax {
         at: location(text, file, span.start),
         field: path.to_string(),

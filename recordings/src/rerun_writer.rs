@@ -368,7 +368,7 @@ impl RerunWriter {
         let rec = match &config.output {
             RerunOutput::File(path) => {
                 create_parent(path)?;
-                builder.save(path).map_err(rr)?
+                builder.set_sinks((file_sink(path)?,)).map_err(rr)?
             }
             RerunOutput::Connect(None) => builder.connect_grpc().map_err(rr)?,
             RerunOutput::Connect(Some(url)) => builder.connect_grpc_opts(url.clone()).map_err(rr)?,
@@ -702,9 +702,17 @@ fn file_and_grpc(
         return Err(RecordingError::Rerun(format!("{url} is not a /proxy gRPC URL")));
     };
     let rec = builder.buffered().map_err(rr)?;
-    let file = rerun::sink::FileSink::new(path).map_err(rr)?;
-    rec.set_sinks((file, rerun::sink::GrpcSink::new(uri)));
+    rec.set_sinks((file_sink(path)?, rerun::sink::GrpcSink::new(uri)));
     Ok(rec)
+}
+
+/// The `.rrd` file sink, without the footer's chunk manifest: Rerun's encoder keeps every chunk's
+/// metadata in memory until the footer is written, which grew a run's memory by about 80 MB per
+/// simulated hour. The file is valid RRD without it (the viewer and `rerun rrd verify` read it);
+/// `rerun rrd optimize` adds a manifest afterwards.
+fn file_sink(path: &Path) -> Result<rerun::sink::FileSink, RecordingError> {
+    rerun::sink::FileSink::with_options(path, rerun::sink::FileSinkOptions { write_footer: false })
+        .map_err(rr)
 }
 
 fn create_parent(path: &Path) -> Result<(), RecordingError> {

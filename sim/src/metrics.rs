@@ -635,21 +635,24 @@ pub struct MatchedBound {
     events: Vec<BoundEvent>,
     ranges: Vec<RangeInfo>,
     scratch: Vec<RangeInfo>,
+    /// A step without ranges whose [`Self::record`] may still follow: it joins a
+    /// [`BoundEvent::Quiet`] run once that is known, so the log grows with the ranges (about
+    /// 20 a second), not with the steps (100 a second).
+    pending_quiet_dt_s: Option<f64>,
     previous_truth: Option<Vector3<f64>>,
     sum_e2: Vector3<f64>,
     sum_dt_s: f64,
 }
 
-/// One step of a [`MatchedBound`]'s log.
+/// One entry of a [`MatchedBound`]'s log.
 #[derive(Debug, Clone, PartialEq)]
 enum BoundEvent {
     /// (Re)start at this prior covariance.
-    Start(Matrix3<f64>),
+    Start(Box<Matrix3<f64>>),
     /// A step of `dt_s` with `ranges` (indices into the log's ranges).
-    Step {
-        dt_s: f64,
-        ranges: std::ops::Range<usize>,
-    },
+    Step { dt_s: f64, ranges: std::ops::Range<u32> },
+    /// `count` steps of `dt_s` without ranges, each followed by a record if `recorded`.
+    Quiet { dt_s: f64, count: u32, recorded: bool },
     /// The bound is recorded here.
     Record,
 }
@@ -657,23 +660,59 @@ enum BoundEvent {
 impl MatchedBound {
     /// (Re)starts the bound at `prior_cov`.
     pub fn start(&mut self, prior_cov: &Matrix3<f64>) {
-        self.events.push(BoundEvent::Start(*prior_cov));
+        self.flush_quiet();
+        self.events.push(BoundEvent::Start(Box::new(*prior_cov)));
     }
 
     /// One step of the bound, as [`PositionCrlb::advance`] takes it.
     pub fn step(&mut self, dt_s: f64, truth: &Vector3<f64>, fresh: &[RangeUsed]) {
+        self.flush_quiet();
         PositionCrlb::step_information(dt_s, truth, fresh, &mut self.scratch);
-        let first = self.ranges.len();
+        if self.scratch.is_empty() {
+            self.pending_quiet_dt_s = Some(dt_s);
+            return;
+        }
+        let first = self.ranges.len() as u32;
         self.ranges.extend_from_slice(&self.scratch);
         self.events.push(BoundEvent::Step {
             dt_s,
-            ranges: first..self.ranges.len(),
+            ranges: first..self.ranges.len() as u32,
         });
     }
 
     /// The bound is recorded at this step.
     pub fn record(&mut self) {
-        self.events.push(BoundEvent::Record);
+        match self.pending_quiet_dt_s.take() {
+            Some(dt_s) => self.push_quiet(dt_s, true),
+            None => self.events.push(BoundEvent::Record),
+        }
+    }
+
+    fn flush_quiet(&mut self) {
+        if let Some(dt_s) = self.pending_quiet_dt_s.take() {
+            self.push_quiet(dt_s, false);
+        }
+    }
+
+    /// Appends one step without ranges to the log, extending the last run when it matches.
+    fn push_quiet(&mut self, dt_s: f64, recorded: bool) {
+        if let Some(BoundEvent::Quiet {
+            dt_s: run_dt_s,
+            count,
+            recorded: run_recorded,
+        }) = self.events.last_mut()
+            && run_dt_s.to_bits() == dt_s.to_bits()
+            && *run_recorded == recorded
+            && *count < u32::MAX
+        {
+            *count += 1;
+            return;
+        }
+        self.events.push(BoundEvent::Quiet {
+            dt_s,
+            count: 1,
+            recorded,
+        });
     }
 
     /// Adds a step's motion residual, the truth's motion since the last step against the
@@ -723,9 +762,27 @@ impl MatchedBound {
         for event in &self.events {
             match event {
                 BoundEvent::Start(prior) => crlb.start(prior),
-                BoundEvent::Step { dt_s, ranges } => crlb.advance_with(*dt_s, &self.ranges[ranges.clone()]),
+                BoundEvent::Step { dt_s, ranges } => {
+                    let ranges = ranges.start as usize..ranges.end as usize;
+                    crlb.advance_with(*dt_s, &self.ranges[ranges]);
+                }
+                BoundEvent::Quiet {
+                    dt_s,
+                    count,
+                    recorded,
+                } => {
+                    for _ in 0..*count {
+                        crlb.advance_with(*dt_s, &[]);
+                        if *recorded {
+                            crlb.record();
+                        }
+                    }
+                }
                 BoundEvent::Record => crlb.record(),
             }
+        }
+        if let Some(dt_s) = self.pending_quiet_dt_s {
+            crlb.advance_with(dt_s, &[]);
         }
         crlb.rms()
     }

@@ -11,13 +11,14 @@ use worlds::World;
 /// The whole run of `world` (its `duration_s`), recorded to files in `dir` when
 /// `record`, as `mrl run` runs them; the wall time from before the recorder starts to after
 /// it finishes (the simulation is built outside the timed part).
+#[allow(dead_code)] // not every user of this module times whole runs
 pub fn timed_run(world: &World, toml: &str, dir: &std::path::Path, record: bool) -> Duration {
     timed_run_split(world, toml, dir, record).1
 }
 
 /// [`timed_run`], with the time the step loop took (the simulation thread's part) beside the
 /// whole: `(loop, whole)`; the rest is the recorder's `finish`.
-#[allow(dead_code)] // not every bench looks at the split
+#[allow(dead_code)] // not every user of this module looks at the split
 pub fn timed_run_split(
     world: &World,
     toml: &str,
@@ -27,22 +28,7 @@ pub fn timed_run_split(
     let mut sim = Simulation::with_mrl_input_log(world, record).unwrap();
     let steps = (world.settings.duration_s / sim.dt_s()).round() as u64;
     let started = Instant::now();
-    let mut recorder = record.then(|| {
-        let settings = RunSettings::new(
-            "rt_circle.toml",
-            toml,
-            &[],
-            world,
-            sim.mrl.as_ref().map(|n| n.config()),
-        );
-        let header = run_header(&sim, settings.to_json());
-        let options = RecordOptions {
-            mcap_path: Some(dir.join("run.mcap")),
-            rerun: Some(RerunOutput::File(dir.join("run.rrd"))),
-            mcap: McapConfig::default(),
-        };
-        RunRecorder::start(&mut sim, header, &options).unwrap()
-    });
+    let mut recorder = record.then(|| start_recorder(&mut sim, world, toml, dir));
     for _ in 0..steps {
         sim.step().unwrap();
         if let Some(r) = recorder.as_mut() {
@@ -54,6 +40,25 @@ pub fn timed_run_split(
         black_box(r.finish("run finished").unwrap());
     }
     (looped, started.elapsed())
+}
+
+/// A recorder of `sim` (built from `world`, whose text is `toml`) to `run.mcap` and `run.rrd` in
+/// `dir`, as `mrl run` starts it.
+pub fn start_recorder(sim: &mut Simulation, world: &World, toml: &str, dir: &std::path::Path) -> RunRecorder {
+    let settings = RunSettings::new(
+        &format!("{}.toml", world.settings.name),
+        toml,
+        &[],
+        world,
+        sim.mrl.as_ref().map(|n| n.config()),
+    );
+    let header = run_header(sim, settings.to_json());
+    let options = RecordOptions {
+        mcap_path: Some(dir.join("run.mcap")),
+        rerun: Some(RerunOutput::File(dir.join("run.rrd"))),
+        mcap: McapConfig::default(),
+    };
+    RunRecorder::start(sim, header, &options).unwrap()
 }
 
 /// The replay settings the replay benches compare: the recording's own, and 5000 particles

@@ -14,8 +14,8 @@ use rerun::blueprint::{
 use rerun::components::{Colormap, FillMode};
 use rerun::{
     Arrows3D, Boxes3D, ChannelDatatype, Color, ColorModel, Cylinders3D, Ellipsoids3D, GridMap, LineStrips3D,
-    Points3D, Quaternion, RecordingStream, RecordingStreamBuilder, Scalars, TextLog, Transform3D,
-    ViewCoordinates, components::ImageFormat,
+    Points3D, Quaternion, RecordingStream, RecordingStreamBuilder, Scalars, SeriesLines, TextLog,
+    Transform3D, ViewCoordinates, components::ImageFormat,
 };
 
 use crate::RecordingError;
@@ -85,6 +85,16 @@ pub mod entity {
     /// An estimator's error along `axis` ("x", "y", "z"), m.
     pub fn error(name: &str, axis: &str) -> String {
         format!("metrics/error_m/{name}/{axis}")
+    }
+    /// `side` ("upper" or "lower") of an estimator's ±3σ band on its `axis` error, m:
+    /// `±3 sqrt(P_aa)` of its position covariance.
+    pub fn three_sigma(name: &str, axis: &str, side: &str) -> String {
+        format!("metrics/three_sigma_m/{name}/{axis}/{side}")
+    }
+    /// `side` ("upper" or "lower") of the χ² band that a consistent estimator's NEES stays in
+    /// 95 % of the time.
+    pub fn nees_band(side: &str) -> String {
+        format!("metrics/nees/chi2_95/{side}")
     }
     /// An estimator's NEES.
     pub fn nees(name: &str) -> String {
@@ -184,22 +194,36 @@ impl RerunConfig {
 pub const BLUEPRINT_ESTIMATORS: [&str; 3] = ["ekf", "pf", "range_ekf"];
 
 /// The layout sent with every recording: the 3D view on the left; on the right, one plot per
-/// quantity so that no axis mixes units: each estimator's error per axis (a tab each), the
-/// NEES of all estimators, DOP with the solvability at the UAV, the triad in use, and the
-/// event log. The time panel opens on `sim_time`, the timeline the time series are logged on
+/// quantity so that no axis mixes units: each estimator's error per axis with its ±3σ band (a
+/// tab each, a plot per axis), the NEES of all estimators with the χ² 95 % band, DOP with the
+/// solvability at the UAV, the triad in use, and the event log. The time panel opens on `sim_time`, the timeline the time series are logged on
 /// (on `step` they would show nothing).
 pub fn blueprint() -> Blueprint {
     let view3d: ContainerLike = Spatial3DView::new("scene").with_origin("/world").into();
     let errors: Vec<ContainerLike> = BLUEPRINT_ESTIMATORS
         .iter()
         .map(|name| {
-            TimeSeriesView::new(format!("{name} error per axis [m]"))
-                .with_origin(format!("/metrics/error_m/{name}"))
+            let axes: Vec<ContainerLike> = AXES
+                .iter()
+                .map(|axis| {
+                    TimeSeriesView::new(format!("{name} {axis} error with ±3σ [m]"))
+                        .with_origin("/metrics")
+                        .with_contents([
+                            format!("+ /{}", entity::error(name, axis)),
+                            format!("+ /metrics/three_sigma_m/{name}/{axis}/**"),
+                        ])
+                        .into()
+                })
+                .collect();
+            Vertical::new(axes)
+                .with_name(format!("{name} error per axis [m]"))
                 .into()
         })
         .collect();
     let errors: ContainerLike = Tabs::new(errors).into();
-    let nees: ContainerLike = TimeSeriesView::new("NEES").with_origin("/metrics/nees").into();
+    let nees: ContainerLike = TimeSeriesView::new("NEES with its χ² 95 % band (3 DOF)")
+        .with_origin("/metrics/nees")
+        .into();
     let dop: ContainerLike = TimeSeriesView::new("DOP and solvability at the UAV")
         .with_origin("/metrics")
         .with_contents([
@@ -212,7 +236,7 @@ pub fn blueprint() -> Blueprint {
         .into();
     let log: ContainerLike = TextLogView::new("events").with_origin("/events").into();
     let right: ContainerLike = Vertical::new([errors, nees, dop, triad, log])
-        .with_row_shares([0.3, 0.2, 0.2, 0.15, 0.15])
+        .with_row_shares([0.45, 0.2, 0.13, 0.1, 0.12])
         .into();
     Blueprint::new(Horizontal::new([view3d, right]).with_column_shares([0.6, 0.4]))
         .with_time_panel(TimePanel::new().with_timeline("sim_time"))
@@ -235,6 +259,9 @@ pub struct RerunWriter {
     scratch: Vec<[f32; 3]>,
     series: Vec<Series>,
     series_flushed_ns: i64,
+    /// When the NEES band was last sampled, and the last metrics frame's time.
+    nees_band_at_ns: Option<i64>,
+    last_metrics_ns: Option<i64>,
     /// `world -> robot_<i>` truth, then the quadrotor's, then each robot's estimate.
     transforms: Vec<Rows<([f32; 3], Quaternion)>>,
     /// Each robot's covariance ellipse, then each estimator's ellipsoid.
@@ -298,18 +325,36 @@ struct Series {
     value: Vec<f64>,
 }
 
-/// Indices into [`RerunWriter::series`]: per estimator error x, y, z, NEES, NIS; per robot the
-/// position error; then DOP, SEP, solvability, triad.
-const PER_ESTIMATOR: usize = 5;
+/// Indices into [`RerunWriter::series`]: per estimator error x, y, z, NEES, NIS, the upper
+/// ±3σ band on x, y, z and the lower one; per robot the position error; then DOP, SEP,
+/// solvability, triad, and the NEES band's lower and upper edge.
+const PER_ESTIMATOR: usize = 11;
+/// Offset of the upper ±3σ band on x within an estimator's series (then y, z, then lower x, y, z).
+const BAND_OFFSET: usize = 5;
+const AXES: [&str; 3] = ["x", "y", "z"];
+
+/// The two-sided 95 % interval of a χ² with 3 degrees of freedom, the NEES of a consistent
+/// estimator's 3D position at one step (Bar-Shalom's single-run test; statrs' inverse CDF).
+fn nees_band_95() -> [f64; 2] {
+    use statrs::distribution::{ChiSquared, ContinuousCDF};
+    ChiSquared::new(3.0).map_or([f64::NAN; 2], |chi2| {
+        [chi2.inverse_cdf(0.025), chi2.inverse_cdf(0.975)]
+    })
+}
 
 fn series_paths(header: &RunHeader) -> Vec<Series> {
     let mut paths = Vec::new();
     for name in &header.estimators {
-        for axis in ["x", "y", "z"] {
+        for axis in AXES {
             paths.push(entity::error(name, axis));
         }
         paths.push(entity::nees(name));
         paths.push(entity::nis(name));
+        for side in ["upper", "lower"] {
+            for axis in AXES {
+                paths.push(entity::three_sigma(name, axis, side));
+            }
+        }
     }
     for r in &header.robots {
         paths.push(entity::robot_error(r.id));
@@ -322,6 +367,8 @@ fn series_paths(header: &RunHeader) -> Vec<Series> {
     ] {
         paths.push(p.to_string());
     }
+    paths.push(entity::nees_band("lower"));
+    paths.push(entity::nees_band("upper"));
     paths
         .into_iter()
         .map(|path| Series {
@@ -370,8 +417,11 @@ impl RerunWriter {
                 create_parent(path)?;
                 builder.set_sinks((file_sink(path)?,)).map_err(rr)?
             }
-            RerunOutput::Connect(None) => builder.connect_grpc().map_err(rr)?,
-            RerunOutput::Connect(Some(url)) => builder.connect_grpc_opts(url.clone()).map_err(rr)?,
+            RerunOutput::Connect(url) => {
+                let url = url.clone().unwrap_or_else(default_viewer_url);
+                viewer_reachable(&url)?;
+                builder.connect_grpc_opts(url).map_err(rr)?
+            }
             RerunOutput::Spawn => builder.spawn().map_err(rr)?,
             RerunOutput::FileAndConnect { path, url } => file_and_grpc(builder, path, url.clone())?,
             RerunOutput::FileAndSpawn { path } => {
@@ -396,6 +446,8 @@ impl RerunWriter {
             scratch: Vec::new(),
             series: series_paths(header),
             series_flushed_ns: 0,
+            nees_band_at_ns: None,
+            last_metrics_ns: None,
             transforms: header
                 .robots
                 .iter()
@@ -537,8 +589,33 @@ impl RerunWriter {
             rec.log_static(entity::robot_covariance(r.id), &style)
                 .map_err(rr)?;
         }
+        let band = colour(style::BAND);
+        for side in ["upper", "lower"] {
+            let name = format!("χ² 95 % {side}");
+            let line = SeriesLines::new()
+                .with_colors([band])
+                .with_names([name])
+                .with_widths([1.0]);
+            rec.log_static(entity::nees_band(side), &line).map_err(rr)?;
+        }
         for (i, name) in self.header.estimators.iter().enumerate() {
+            for axis in AXES {
+                let error = SeriesLines::new()
+                    .with_colors([colour(style::estimator_colour(i))])
+                    .with_names([format!("{name} {axis} error")]);
+                rec.log_static(entity::error(name, axis), &error).map_err(rr)?;
+                for (side, sign) in [("upper", "+"), ("lower", "−")] {
+                    let line = SeriesLines::new()
+                        .with_colors([band])
+                        .with_names([format!("{sign}3σ")])
+                        .with_widths([1.0]);
+                    rec.log_static(entity::three_sigma(name, axis, side), &line)
+                        .map_err(rr)?;
+                }
+            }
             let c = colour(style::estimator_colour(i));
+            let nees = SeriesLines::new().with_colors([c]).with_names([name.clone()]);
+            rec.log_static(entity::nees(name), &nees).map_err(rr)?;
             let points = Points3D::update_fields().with_colors([c]).with_radii([0.03]);
             rec.log_static(entity::uav_estimate(name), &points).map_err(rr)?;
             let ellipsoid = Ellipsoids3D::update_fields().with_colors([c]);
@@ -573,6 +650,27 @@ impl RerunWriter {
                     .map_err(rr)
             }
         }
+    }
+
+    /// Samples the NEES band's two edges at `t_ns`.
+    fn sample_nees_band(&mut self, t_ns: i64) {
+        let base = self.header.estimators.len() * PER_ESTIMATOR + self.header.robots.len() + 4;
+        let [lower, upper] = nees_band_95();
+        self.sample(base, t_ns, Some(lower));
+        self.sample(base + 1, t_ns, Some(upper));
+    }
+
+    /// True at the first metrics frame and at the first one of each flush period (and the
+    /// [`FrameSink::finish`] adds the last), so the NEES band spans the run.
+    fn nees_band_due(&mut self, t_ns: i64) -> bool {
+        let due = self
+            .nees_band_at_ns
+            .is_none_or(|at| t_ns < at || t_ns - at >= (SERIES_FLUSH_S * 1e9) as i64);
+        if due {
+            self.nees_band_at_ns = Some(t_ns);
+        }
+        self.last_metrics_ns = Some(t_ns);
+        due
     }
 
     /// Buffers one sample of series `index` (non-finite and missing values are skipped).
@@ -695,15 +793,49 @@ fn file_and_grpc(
     url: Option<String>,
 ) -> Result<RecordingStream, RecordingError> {
     create_parent(path)?;
-    let url = url.unwrap_or_else(|| format!("rerun+http://127.0.0.1:{}/proxy", rerun::DEFAULT_SERVER_PORT));
+    let url = url.unwrap_or_else(default_viewer_url);
+    let uri = viewer_reachable(&url)?;
+    let rec = builder.buffered().map_err(rr)?;
+    rec.set_sinks((file_sink(path)?, rerun::sink::GrpcSink::new(uri)));
+    Ok(rec)
+}
+
+/// Where a viewer started with `rerun` listens.
+fn default_viewer_url() -> String {
+    format!("rerun+http://127.0.0.1:{}/proxy", rerun::DEFAULT_SERVER_PORT)
+}
+
+/// How long [`viewer_reachable`] waits for a TCP connection to the viewer.
+const VIEWER_CONNECT_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(2);
+
+/// The viewer's proxy URI, once a TCP connection to it succeeded. Rerun's gRPC sink retries a
+/// connection forever and holds 100 messages meanwhile; the 101st blocks the logging thread, so
+/// a run streaming to a viewer that is not there would hang. Checked before the run instead.
+fn viewer_reachable(url: &str) -> Result<rerun::external::re_uri::ProxyUri, RecordingError> {
+    use std::net::{TcpStream, ToSocketAddrs};
     let rerun::external::re_uri::RedapUri::Proxy(uri) =
         url.parse::<rerun::external::re_uri::RedapUri>().map_err(rr)?
     else {
         return Err(RecordingError::Rerun(format!("{url} is not a /proxy gRPC URL")));
     };
-    let rec = builder.buffered().map_err(rr)?;
-    rec.set_sinks((file_sink(path)?, rerun::sink::GrpcSink::new(uri)));
-    Ok(rec)
+    let host = uri.origin.host.to_string();
+    let host = host.trim_start_matches('[').trim_end_matches(']');
+    let unreachable = |why: String| {
+        RecordingError::Rerun(format!(
+            "no Rerun viewer at {url} ({why}): start one with `rerun`, or use --spawn"
+        ))
+    };
+    let addrs = (host, uri.origin.port)
+        .to_socket_addrs()
+        .map_err(|e| unreachable(e.to_string()))?;
+    let mut last = "the host has no address".to_string();
+    for addr in addrs {
+        match TcpStream::connect_timeout(&addr, VIEWER_CONNECT_TIMEOUT) {
+            Ok(_) => return Ok(uri),
+            Err(e) => last = e.to_string(),
+        }
+    }
+    Err(unreachable(last))
 }
 
 /// The `.rrd` file sink, without the footer's chunk manifest: Rerun's encoder keeps every chunk's
@@ -854,6 +986,14 @@ impl FrameSink for RerunWriter {
         let n = self.header.robots.len();
         for (i, e) in frame.estimators.iter().enumerate() {
             let Some(belief) = &e.belief else { continue };
+            if let Some(k) = self.header.estimators.iter().position(|n| *n == e.name) {
+                let base = k * PER_ESTIMATOR + BAND_OFFSET;
+                for axis in 0..3 {
+                    let three_sigma = 3.0 * belief.position_cov_m2[axis][axis].sqrt();
+                    self.sample(base + axis, t, Some(three_sigma));
+                    self.sample(base + 3 + axis, t, Some(-three_sigma));
+                }
+            }
             if points && let Some(rows) = self.points.get_mut(i) {
                 rows.push(t, step, f32v(&belief.position_m));
             }
@@ -914,6 +1054,10 @@ impl FrameSink for RerunWriter {
         self.sample(base + 1, t, frame.sep_m);
         self.sample(base + 2, t, frame.solvability);
         self.sample(base + 3, t, frame.triad_number.map(f64::from));
+        // The band is constant: a point per flush period draws it across the plot.
+        if self.nees_band_due(t) {
+            self.sample_nees_band(t);
+        }
         self.maybe_flush(t)
     }
 
@@ -978,6 +1122,9 @@ impl FrameSink for RerunWriter {
     fn finish(&mut self) -> Result<(), RecordingError> {
         if self.rec.is_none() {
             return Ok(());
+        }
+        if let Some(t_ns) = self.last_metrics_ns.filter(|t| Some(*t) != self.nees_band_at_ns) {
+            self.sample_nees_band(t_ns);
         }
         let flushed = self.flush_series();
         let Some(rec) = self.rec.take() else {

@@ -6,6 +6,7 @@ use std::fs::File;
 use std::io::BufReader;
 use std::path::Path;
 
+use rerun::external::arrow::array::{Array, StringArray};
 use rerun::external::re_log_encoding::DecoderApp;
 use rerun::log::{Chunk, LogMsg};
 
@@ -24,6 +25,10 @@ pub struct RrdContents {
     pub timelines: BTreeSet<String>,
     /// Entity paths of the blueprint store (empty when no blueprint was sent).
     pub blueprint_entities: BTreeSet<String>,
+    /// The text values of the blueprint store, by `entity:component` (e.g.
+    /// `time_panel:TimePanelBlueprint:timeline` -> `["sim_time"]`, a view's
+    /// `view/<id>:ViewBlueprint:display_name`), in stream order.
+    pub blueprint_strings: BTreeMap<String, Vec<String>>,
     /// Whether a blueprint activation command is in the stream.
     pub blueprint_activated: bool,
     /// Messages decoded.
@@ -60,6 +65,17 @@ pub fn read_rrd(path: impl AsRef<Path>) -> Result<RrdContents, RecordingError> {
                 let path = chunk.entity_path().to_string();
                 let path = path.trim_start_matches('/').to_string();
                 if store_id.kind() == rerun::StoreKind::Blueprint {
+                    for descriptor in chunk.component_descriptors() {
+                        let Some(values) = chunk.raw_component_array(descriptor.component) else {
+                            continue;
+                        };
+                        if let Some(strings) = values.as_any().downcast_ref::<StringArray>() {
+                            out.blueprint_strings
+                                .entry(format!("{path}:{}", descriptor.component))
+                                .or_default()
+                                .extend(strings.iter().flatten().map(str::to_string));
+                        }
+                    }
                     out.blueprint_entities.insert(path);
                 } else {
                     for t in chunk.timelines().keys() {

@@ -22,6 +22,8 @@ pub(crate) const TRIAD: Rgba = [40, 200, 60, 255];
 pub(crate) const LRF: Rgba = [230, 60, 60, 255];
 /// The formation centre.
 pub(crate) const FORMATION: Rgba = [240, 200, 30, 255];
+/// ±3σ bands and the NEES χ² band in the time series.
+pub(crate) const BAND: Rgba = [150, 150, 150, 255];
 
 /// One colour per estimator, by its index in the run header (cycled).
 const ESTIMATOR_PALETTE: [Rgba; 6] = [

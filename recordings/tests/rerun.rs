@@ -87,9 +87,46 @@ fn rrd_decodes_with_rerun_and_holds_the_expected_entities() {
         .iter()
         .filter(|e| e.starts_with("view/") && !e.contains("/ViewContents"))
         .count();
-    // The 3D scene, an error plot per estimator (three), NEES, DOP with solvability, the
-    // triad, the event log: one unit per plot.
-    assert_eq!(views, 8, "{views} views in blueprint {:?}", c.blueprint_entities);
+    // The 3D scene, an error plot per estimator and axis (nine), NEES, DOP with solvability,
+    // the triad, the event log: one unit per plot.
+    assert_eq!(views, 14, "{views} views in blueprint {:?}", c.blueprint_entities);
+    // The time panel opens on sim_time, the timeline the series are logged on.
+    assert_eq!(
+        c.blueprint_strings.get("time_panel:TimePanelBlueprint:timeline"),
+        Some(&vec!["sim_time".to_string()]),
+        "blueprint strings {:?}",
+        c.blueprint_strings
+    );
+    let names: Vec<&String> = c
+        .blueprint_strings
+        .iter()
+        .filter(|(k, _)| k.ends_with(":display_name"))
+        .flat_map(|(_, v)| v)
+        .collect();
+    for want in [
+        "ekf z error with ±3σ [m]",
+        "NEES with its χ² 95 % band (3 DOF)",
+        "pf error per axis [m]",
+    ] {
+        assert!(names.iter().any(|n| *n == want), "no {want:?} in {names:?}");
+    }
+    // The bands: ±3 sqrt(P_aa) per estimator and axis at every MRL step with a belief, and the
+    // χ² band once per flush period and at the end (3 s: the first and the last frame).
+    for name in common::ESTIMATORS {
+        for side in ["upper", "lower"] {
+            let band = entity::three_sigma(name, "y", side);
+            let rows = c.rows_per_entity.get(&band).copied().unwrap_or(0);
+            assert!(rows > 0, "{band}: {rows} rows");
+        }
+    }
+    for side in ["lower", "upper"] {
+        // One static style row and the two samples.
+        assert_eq!(
+            c.rows_per_entity.get(&entity::nees_band(side)).copied(),
+            Some(3),
+            "{side}"
+        );
+    }
     std::fs::remove_file(&path).ok();
 }
 
@@ -133,21 +170,21 @@ fn a_recorder_writes_both_files_and_refuses_bad_frames_in_both() {
 }
 
 #[test]
-fn streaming_to_a_viewer_that_is_not_running_fails_at_finish_without_hanging() {
+fn streaming_to_a_viewer_that_is_not_running_fails_at_once() {
+    // Rerun's gRPC sink retries the connection forever and blocks the logging thread once 100
+    // messages wait, so a writer streaming to no viewer hung at its finish; it is refused at
+    // creation now, naming the URL.
     let start = std::time::Instant::now();
-    let mut config = RerunConfig::with_output(RerunOutput::Connect(Some(
-        "rerun+http://127.0.0.1:1/proxy".into(),
-    )));
-    config.blueprint = false;
-    let mut w = RerunWriter::create(&header(), &config).unwrap();
-    for x in &frames(0.2) {
-        x.write(&mut w).unwrap();
-    }
-    let err = w.finish().unwrap_err();
+    let url = "rerun+http://127.0.0.1:1/proxy";
+    let config = RerunConfig::with_output(RerunOutput::Connect(Some(url.into())));
+    let err = RerunWriter::create(&header(), &config)
+        .err()
+        .expect("no viewer on port 1");
     let waited = start.elapsed().as_secs_f64();
     assert!(matches!(err, RecordingError::Rerun(_)), "{err}");
     assert!(
-        waited < recordings::rerun_writer::LIVE_FLUSH_TIMEOUT.as_secs_f64() + 5.0,
-        "finish took {waited:.1} s"
+        err.to_string().contains(&format!("no Rerun viewer at {url}")),
+        "{err}"
     );
+    assert!(waited < 5.0, "create took {waited:.1} s");
 }

@@ -205,7 +205,8 @@ fn rrd_of_a_short_run_decodes_with_rerun_and_holds_the_scene_and_the_series() {
         c.timelines
     );
     assert!(c.blueprint_activated, "no blueprint");
-    // One sample of the EKF's x error per metrics frame that has an EKF estimate.
+    // One sample of the EKF's x error per metrics frame that has an EKF estimate, and the
+    // series' static style row (colour and name).
     let rec = McapReader::open(run.mcap()).unwrap();
     let with_ekf = rec
         .metrics
@@ -215,7 +216,7 @@ fn rrd_of_a_short_run_decodes_with_rerun_and_holds_the_scene_and_the_series() {
     assert!(with_ekf > 400, "{with_ekf} metrics frames with the EKF");
     assert_eq!(
         c.rows_per_entity.get(&entity::error("ekf", "x")).copied(),
-        Some(with_ekf),
+        Some(with_ekf + 1),
         "rows of the EKF x error against the MCAP's metrics frames"
     );
     assert_eq!(

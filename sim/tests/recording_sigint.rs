@@ -5,7 +5,7 @@
 
 mod recording_support;
 
-use recording_support::{read_json, rt_circle, run_mrl, signal_and_wait, start_run, temp_dir};
+use recording_support::{interrupted_run, read_json, rt_circle, run_mrl, temp_dir};
 use recordings::{McapReader, read_rrd, rerun_writer::entity, summary};
 
 #[test]
@@ -13,19 +13,7 @@ fn sigint_stops_the_run_and_leaves_complete_recordings() {
     let dir = temp_dir("sigint");
     let world = rt_circle();
     // A few chunks written: a few simulated seconds at least.
-    let child = start_run(&world, &dir, 1_000_000);
-    let out = signal_and_wait(child, "INT");
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "exit code; stderr {stderr}");
-    assert!(stderr.contains("interrupted (SIGINT)"), "{stderr}");
-    let recording = read_json(&dir.join("recording.json"));
-    assert_eq!(recording["interrupted"], true);
-    let simulated_s = recording["simulated_s"].as_f64().unwrap();
-    assert!(
-        simulated_s > 2.0 && simulated_s < 3600.0,
-        "stopped at {simulated_s} s"
-    );
-
+    let (recording, simulated_s) = interrupted_run(&world, &dir, "INT");
     let s = summary(dir.join("run.mcap")).unwrap();
     let steps = s.channel("/mrl/step").unwrap().message_count;
     assert_eq!(steps, recording["frames"]["mrl_steps"].as_u64().unwrap());

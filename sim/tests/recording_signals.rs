@@ -10,7 +10,9 @@ mod recording_support;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use recording_support::{number_after, read_json, run_mrl, signal_and_wait, start_run, temp_dir};
+use recording_support::{
+    interrupted_run, number_after, read_json, run_mrl, signal_and_wait, start_run, temp_dir,
+};
 use recordings::{McapReader, read_rrd, rerun_writer::entity, summary};
 
 /// The run stopped by SIG`signal` finished its files: the summary, the MCAP (every CRC
@@ -21,24 +23,8 @@ fn rt_square_lrf() -> PathBuf {
 
 fn stops_and_finishes_the_files(signal: &str) {
     let dir: PathBuf = temp_dir(&format!("sig{signal}"));
-    let child = start_run(&rt_square_lrf(), &dir, 1_000_000);
-    let out = signal_and_wait(child, signal);
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    let (recording, _) = interrupted_run(&rt_square_lrf(), &dir, signal);
     let name = format!("SIG{signal}");
-    assert_eq!(
-        out.status.code(),
-        Some(1),
-        "exit code after {name}; stderr {stderr}"
-    );
-    assert!(stderr.contains(&format!("interrupted ({name})")), "{stderr}");
-    let recording = read_json(&dir.join("recording.json"));
-    assert_eq!(recording["interrupted"], true);
-    let simulated_s = recording["simulated_s"].as_f64().unwrap();
-    assert!(
-        simulated_s > 2.0 && simulated_s < 3600.0,
-        "stopped at {simulated_s} s"
-    );
-
     let steps = summary(dir.join("run.mcap"))
         .unwrap()
         .channel("/mrl/step")

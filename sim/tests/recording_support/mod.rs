@@ -158,3 +158,29 @@ pub fn signal_and_wait(mut child: Child, signal: &str) -> Output {
         std::thread::sleep(Duration::from_millis(20));
     }
 }
+
+/// Runs `world` into `dir`, stops it with SIG`signal` once it is under way, and checks what
+/// every handled signal must leave: exit code 1, "interrupted (SIG...)" on stderr, and a
+/// `recording.json` that says so with a few simulated seconds. Returns the `recording.json` and
+/// the simulated seconds it states.
+#[allow(dead_code)] // the signal tests only
+pub fn interrupted_run(world: &Path, dir: &Path, signal: &str) -> (serde_json::Value, f64) {
+    let child = start_run(world, dir, 1_000_000);
+    let out = signal_and_wait(child, signal);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let name = format!("SIG{signal}");
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "exit code after {name}; stderr {stderr}"
+    );
+    assert!(stderr.contains(&format!("interrupted ({name})")), "{stderr}");
+    let recording = read_json(&dir.join("recording.json"));
+    assert_eq!(recording["interrupted"], true);
+    let simulated_s = recording["simulated_s"].as_f64().unwrap();
+    assert!(
+        simulated_s > 2.0 && simulated_s < 3600.0,
+        "stopped at {simulated_s} s"
+    );
+    (recording, simulated_s)
+}

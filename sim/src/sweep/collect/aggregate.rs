@@ -1,8 +1,6 @@
 //! Per grid point and metric statistics ([`describe`]) and `aggregate.csv`.
 
-use std::fs::File;
-use std::io::{BufWriter, Write as _};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
@@ -96,16 +94,12 @@ pub fn describe(values: &mut [f64], t: &mut TQuantiles) -> Result<Stats, Collect
 /// `ci95_low`, `ci95_high`, `median`, `p05`, `p95`; empty fields where a statistic is
 /// undefined.
 pub struct AggregateWriter {
-    path: PathBuf,
-    out: BufWriter<File>,
-    line: String,
+    file: csv::CsvFile,
 }
 
 impl AggregateWriter {
     /// Creates the file and writes its header.
     pub fn create(path: &Path, axis_keys: &[&str]) -> Result<Self, CollectError> {
-        let mut out = BufWriter::new(File::create(path).map_err(CollectError::io(path))?);
-        let mut line = String::new();
         let names = std::iter::once("point").chain(axis_keys.iter().copied()).chain([
             "metric",
             "n",
@@ -117,13 +111,8 @@ impl AggregateWriter {
             "p05",
             "p95",
         ]);
-        csv::push_header(&mut line, names);
-        out.write_all(line.as_bytes()).map_err(CollectError::io(path))?;
-        Ok(Self {
-            path: path.to_path_buf(),
-            out,
-            line,
-        })
+        let file = csv::CsvFile::create(path, names)?;
+        Ok(Self { file })
     }
 
     /// Writes one row.
@@ -134,8 +123,7 @@ impl AggregateWriter {
         metric: &str,
         stats: &Stats,
     ) -> Result<(), CollectError> {
-        let line = &mut self.line;
-        line.clear();
+        let line = self.file.line();
         csv::push_u64(line, point);
         for cell in axis_values {
             line.push(',');
@@ -158,15 +146,12 @@ impl AggregateWriter {
             line.push(',');
             csv::push_opt_f64(line, x);
         }
-        line.push('\n');
-        self.out
-            .write_all(line.as_bytes())
-            .map_err(CollectError::io(&self.path))
+        self.file.end_line()
     }
 
     /// Flushes the file.
-    pub fn finish(mut self) -> Result<(), CollectError> {
-        self.out.flush().map_err(CollectError::io(&self.path))
+    pub fn finish(self) -> Result<(), CollectError> {
+        self.file.finish()
     }
 }
 

@@ -5,9 +5,7 @@
 //! runs share their seeds, so the difference pairs them) and tests the Student's t interval of
 //! the mean of `d` at the comparison's confidence against its expectation ([`verdict`]).
 
-use std::fs::File;
-use std::io::{BufWriter, Write as _};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
@@ -303,16 +301,12 @@ impl ComparisonChecker {
 /// `within`, `confidence`, `n`, `planned_runs`, `mean`, `sd`, `ci_low`, `ci_high`,
 /// `share_a_less`, `verdict`, `leans`; empty fields where a statistic is undefined.
 pub struct ComparisonsWriter {
-    path: PathBuf,
-    out: BufWriter<File>,
-    line: String,
+    file: csv::CsvFile,
 }
 
 impl ComparisonsWriter {
     /// Creates the file and writes its header.
     pub fn create(path: &Path, axis_keys: &[&str]) -> Result<Self, CollectError> {
-        let mut out = BufWriter::new(File::create(path).map_err(CollectError::io(path))?);
-        let mut line = String::new();
         let names = ["comparison", "point"]
             .into_iter()
             .chain(axis_keys.iter().copied())
@@ -332,13 +326,8 @@ impl ComparisonsWriter {
                 "verdict",
                 "leans",
             ]);
-        csv::push_header(&mut line, names);
-        out.write_all(line.as_bytes()).map_err(CollectError::io(path))?;
-        Ok(Self {
-            path: path.to_path_buf(),
-            out,
-            line,
-        })
+        let file = csv::CsvFile::create(path, names)?;
+        Ok(Self { file })
     }
 
     /// Writes the row of `outcome` at `at`.
@@ -348,8 +337,7 @@ impl ComparisonsWriter {
         at: &ComparisonAtPoint,
         axis_values: &[Cell<'_>],
     ) -> Result<(), CollectError> {
-        let line = &mut self.line;
-        line.clear();
+        let line = self.file.line();
         csv::push_str(line, &outcome.name);
         line.push(',');
         csv::push_u64(line, at.point);
@@ -380,15 +368,12 @@ impl ComparisonsWriter {
         csv::push_str(line, at.verdict.as_str());
         line.push(',');
         csv::push_str(line, leans(at.stats.mean).unwrap_or(""));
-        line.push('\n');
-        self.out
-            .write_all(line.as_bytes())
-            .map_err(CollectError::io(&self.path))
+        self.file.end_line()
     }
 
     /// Flushes the file.
-    pub fn finish(mut self) -> Result<(), CollectError> {
-        self.out.flush().map_err(CollectError::io(&self.path))
+    pub fn finish(self) -> Result<(), CollectError> {
+        self.file.finish()
     }
 }
 

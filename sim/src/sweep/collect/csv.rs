@@ -2,6 +2,53 @@
 //! round-trip `{}` form, nulls empty.
 
 use std::fmt::Write as _;
+use std::fs::File;
+use std::io::{BufWriter, Write as _};
+use std::path::{Path, PathBuf};
+
+use super::error::CollectError;
+
+/// A CSV file written line by line: its header at creation, then lines built in a reused buffer
+/// ([`Self::line`], ended by [`Self::end_line`]); I/O errors name the file.
+pub struct CsvFile {
+    path: PathBuf,
+    out: BufWriter<File>,
+    line: String,
+}
+
+impl CsvFile {
+    /// Creates the file at `path` and writes the header of `names`.
+    pub fn create<'a>(path: &Path, names: impl IntoIterator<Item = &'a str>) -> Result<Self, CollectError> {
+        let mut out = BufWriter::new(File::create(path).map_err(CollectError::io(path))?);
+        let mut line = String::new();
+        push_header(&mut line, names);
+        out.write_all(line.as_bytes()).map_err(CollectError::io(path))?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            out,
+            line,
+        })
+    }
+
+    /// The next line's buffer, emptied.
+    pub fn line(&mut self) -> &mut String {
+        self.line.clear();
+        &mut self.line
+    }
+
+    /// Ends the line built in [`Self::line`] and writes it.
+    pub fn end_line(&mut self) -> Result<(), CollectError> {
+        self.line.push('\n');
+        self.out
+            .write_all(self.line.as_bytes())
+            .map_err(CollectError::io(&self.path))
+    }
+
+    /// Flushes the file.
+    pub fn finish(mut self) -> Result<(), CollectError> {
+        self.out.flush().map_err(CollectError::io(&self.path))
+    }
+}
 
 /// Appends `s` as one field, quoted (with inner quotes doubled) when it holds a comma, a
 /// quote, a carriage return or a line feed.

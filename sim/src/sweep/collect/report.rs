@@ -10,7 +10,7 @@ use super::CollectOutcome;
 use super::claims::ClaimOutcome;
 use super::comparisons::ComparisonOutcome;
 use super::error::CollectError;
-use super::plan::{SweepPlan, display_json};
+use super::plan::{Setting, SweepPlan, display_json};
 use super::record::RunRecord;
 
 /// Integers as comma-separated ranges of consecutive values, in their order:
@@ -55,52 +55,71 @@ fn code_block(out: &mut String, info: &str, body: &str) {
     let _ = writeln!(out, "{fence}{info}\n{}\n{fence}", body.trim_end_matches('\n'));
 }
 
-/// The claim's table: one row per covered point.
-fn claim_section(out: &mut String, plan: &SweepPlan, claim: &ClaimOutcome) {
-    let verdict = if claim.holds() { "holds" } else { "FAILS" };
-    let _ = writeln!(out, "### {}: {verdict}\n", claim.name);
-    let where_text = plan
-        .claims
-        .iter()
-        .find(|c| c.name == claim.name)
-        .map(|c| {
-            c.restrict_to
-                .iter()
-                .map(|r| format!("`{} = {}`", r.key, display_json(&r.value)))
-                .collect::<Vec<_>>()
-                .join(", ")
-        })
-        .unwrap_or_default();
-    let _ = writeln!(
-        out,
-        "`{} {}` in {} of the planned runs at every grid point{}.\n",
-        claim.metric,
-        claim.bound,
-        share_text(claim.in_fraction),
-        if where_text.is_empty() {
-            String::new()
-        } else {
-            format!(" with {where_text}")
-        }
-    );
-    if claim.points.is_empty() {
-        let _ = writeln!(out, "The claim covers no grid point, so it does not hold.\n");
-        return;
+/// ` with `k = v`, ...` for a claim's or comparison's `where` settings, or nothing.
+fn restriction_text(restrict_to: Option<&[Setting]>) -> String {
+    let settings = restrict_to.unwrap_or_default();
+    if settings.is_empty() {
+        return String::new();
     }
+    let listed: Vec<String> = settings
+        .iter()
+        .map(|r| format!("`{} = {}`", r.key, display_json(&r.value)))
+        .collect();
+    format!(" with {}", listed.join(", "))
+}
+
+/// The head of a table with one row per grid point: `point`, the sweep's axes, then `columns`
+/// (markdown cells, each ending in `|`) aligned by `rules`.
+fn point_table_head(out: &mut String, plan: &SweepPlan, columns: &str, rules: &str) {
     let mut header = String::from("| point |");
     let mut rule = String::from("|---:|");
     for axis in &plan.axes {
         let _ = write!(header, " {} |", cell(&axis.key));
         rule.push_str("---|");
     }
-    header.push_str(" k/n | fraction | required | result |");
-    rule.push_str("---:|---:|---:|---|");
+    header.push_str(columns);
+    rule.push_str(rules);
     let _ = writeln!(out, "{header}\n{rule}");
+}
+
+/// A point row's first cells: its number and its axis values.
+fn point_row_start(out: &mut String, plan: &SweepPlan, point: u64) {
+    let _ = write!(out, "| {point} |");
+    for v in plan.point_values(point) {
+        let _ = write!(out, " {} |", cell(&display_json(v)));
+    }
+}
+
+/// The claim's table: one row per covered point.
+fn claim_section(out: &mut String, plan: &SweepPlan, claim: &ClaimOutcome) {
+    let verdict = if claim.holds() { "holds" } else { "FAILS" };
+    let _ = writeln!(out, "### {}: {verdict}\n", claim.name);
+    let where_text = restriction_text(
+        plan.claims
+            .iter()
+            .find(|c| c.name == claim.name)
+            .map(|c| &c.restrict_to[..]),
+    );
+    let _ = writeln!(
+        out,
+        "`{} {}` in {} of the planned runs at every grid point{}.\n",
+        claim.metric,
+        claim.bound,
+        share_text(claim.in_fraction),
+        where_text
+    );
+    if claim.points.is_empty() {
+        let _ = writeln!(out, "The claim covers no grid point, so it does not hold.\n");
+        return;
+    }
+    point_table_head(
+        out,
+        plan,
+        " k/n | fraction | required | result |",
+        "---:|---:|---:|---|",
+    );
     for p in &claim.points {
-        let _ = write!(out, "| {} |", p.point);
-        for v in plan.point_values(p.point) {
-            let _ = write!(out, " {} |", cell(&display_json(v)));
-        }
+        point_row_start(out, plan, p.point);
         let _ = writeln!(
             out,
             " {}/{} | {:.3} | {} | {} |",
@@ -133,18 +152,12 @@ fn comparison_section(out: &mut String, plan: &SweepPlan, compare: &ComparisonOu
 ",
         compare.name
     );
-    let where_text = plan
-        .compares
-        .iter()
-        .find(|c| c.name == compare.name)
-        .map(|c| {
-            c.restrict_to
-                .iter()
-                .map(|r| format!("`{} = {}`", r.key, display_json(&r.value)))
-                .collect::<Vec<_>>()
-                .join(", ")
-        })
-        .unwrap_or_default();
+    let where_text = restriction_text(
+        plan.compares
+            .iter()
+            .find(|c| c.name == compare.name)
+            .map(|c| &c.restrict_to[..]),
+    );
     let _ = writeln!(
         out,
         "a = `{}`, b = `{}`, d = a - b paired by seed over the ok runs where both are non-null; \
@@ -153,30 +166,20 @@ fn comparison_section(out: &mut String, plan: &SweepPlan, compare: &ComparisonOu
         compare.b,
         compare.expectation_text(),
         100.0 * compare.confidence,
-        if where_text.is_empty() {
-            String::new()
-        } else {
-            format!(" with {where_text}")
-        }
+        where_text
     );
     if compare.points.is_empty() {
         let _ = writeln!(out, "The comparison covers no grid point, so it does not hold.\n");
         return;
     }
-    let mut header = String::from("| point |");
-    let mut rule = String::from("|---:|");
-    for axis in &plan.axes {
-        let _ = write!(header, " {} |", cell(&axis.key));
-        rule.push_str("---|");
-    }
-    header.push_str(" n/runs | mean d | sd d | interval | share a<b | verdict |");
-    rule.push_str("---:|---:|---:|---|---:|---|");
-    let _ = writeln!(out, "{header}\n{rule}");
+    point_table_head(
+        out,
+        plan,
+        " n/runs | mean d | sd d | interval | share a<b | verdict |",
+        "---:|---:|---:|---|---:|---|",
+    );
     for p in &compare.points {
-        let _ = write!(out, "| {} |", p.point);
-        for v in plan.point_values(p.point) {
-            let _ = write!(out, " {} |", cell(&display_json(v)));
-        }
+        point_row_start(out, plan, p.point);
         let interval = p.stats.ci.map_or_else(
             || "-".to_owned(),
             |(lo, hi)| format!("[{}, {}]", number(Some(lo)), number(Some(hi))),

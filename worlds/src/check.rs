@@ -50,12 +50,30 @@ pub(crate) fn from_robots(base: &FieldPath, error: robots::RobotsError) -> Issue
     }
 }
 
+/// A value as a message shows it: Rust's shortest round-trip form, in scientific notation when
+/// that would run to more than 16 digits (`1e308`, `5e-324`, not 309 or 324 of them).
+pub(crate) struct Shown(pub f64);
+
+impl std::fmt::Display for Shown {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let x = self.0;
+        if x.is_finite() && x != 0.0 && !(1e-6..1e16).contains(&x.abs()) {
+            write!(f, "{x:e}")
+        } else {
+            write!(f, "{x}")
+        }
+    }
+}
+
 /// `value` must be finite.
 pub(crate) fn finite(path: &FieldPath, value: f64) -> Check {
     if value.is_finite() {
         Ok(())
     } else {
-        Err(out_of_range(path.clone(), format!("must be finite, got {value}")))
+        Err(out_of_range(
+            path.clone(),
+            format!("must be finite, got {}", Shown(value)),
+        ))
     }
 }
 
@@ -66,7 +84,7 @@ pub(crate) fn positive(path: &FieldPath, value: f64) -> Check {
     } else {
         Err(out_of_range(
             path.clone(),
-            format!("must be positive, got {value}"),
+            format!("must be positive, got {}", Shown(value)),
         ))
     }
 }
@@ -78,7 +96,7 @@ pub(crate) fn non_negative(path: &FieldPath, value: f64) -> Check {
     } else {
         Err(out_of_range(
             path.clone(),
-            format!("must be zero or positive, got {value}"),
+            format!("must be zero or positive, got {}", Shown(value)),
         ))
     }
 }
@@ -90,7 +108,7 @@ pub(crate) fn in_closed(path: &FieldPath, value: f64, lo: f64, hi: f64) -> Check
     } else {
         Err(out_of_range(
             path.clone(),
-            format!("must be in [{lo}, {hi}], got {value}"),
+            format!("must be in [{lo}, {hi}], got {}", Shown(value)),
         ))
     }
 }
@@ -102,7 +120,7 @@ pub(crate) fn in_left_open(path: &FieldPath, value: f64, lo: f64, hi: f64) -> Ch
     } else {
         Err(out_of_range(
             path.clone(),
-            format!("must be in ({lo}, {hi}], got {value}"),
+            format!("must be in ({lo}, {hi}], got {}", Shown(value)),
         ))
     }
 }
@@ -114,7 +132,7 @@ pub(crate) fn in_open(path: &FieldPath, value: f64, lo: f64, hi: f64) -> Check {
     } else {
         Err(out_of_range(
             path.clone(),
-            format!("must be in ({lo}, {hi}), got {value}"),
+            format!("must be in ({lo}, {hi}), got {}", Shown(value)),
         ))
     }
 }

@@ -94,3 +94,17 @@ fn yaws_speeds_radii_and_sigma_r_out_of_their_range_are_refused() {
     accepted("quad_circle.toml", "quadrotor.path.radius_m=0.001");
     accepted("rt_circle.toml", "localization.sigma_r=100.0");
 }
+
+/// A refused 1e308 printed all of its 309 digits ("got 1000000000...0"): values beyond 16 digits
+/// are shown in scientific notation, the ones a user types stay as typed.
+#[test]
+fn huge_and_tiny_refused_values_are_shown_in_scientific_notation() {
+    let e = refusal("quad_circle.toml", "quadrotor.start.z_m=1e308");
+    assert!(e.ends_with("got 1e308"), "{e}");
+    let e = refusal("quad_circle.toml", "quadrotor.start.z_m=-1e-300");
+    assert!(e.ends_with("got -1e-300"), "{e}");
+    let e = refusal("quad_circle.toml", "quadrotor.start.z_m=1000000000.0");
+    assert!(e.ends_with("got 1000000000"), "{e}");
+    let e = refusal("quad_circle.toml", "quadrotor.start.z_m=-0.5");
+    assert!(e.ends_with("got -0.5"), "{e}");
+}

@@ -295,7 +295,7 @@ fn failing_runs_and_claims_are_recorded_reported_and_fail_the_sweep() {
     );
     let too_high = records[4]["error"].as_str().unwrap();
     assert!(
-        too_high.contains("quadrotor.start.z_m: must be in [0, 1000], got 1000000000"),
+        too_high.contains("quadrotor.start.z_m: must be in [0, 1000], got 1e308"),
         "{too_high}"
     );
 

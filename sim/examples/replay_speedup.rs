@@ -16,16 +16,12 @@ use std::time::{Duration, Instant};
 
 use recordings::{McapReader, Records};
 use sim::cli::replay::replay;
+use support::median;
 use worlds::World;
 
 /// As `mrl` runs.
 #[global_allocator]
 static GLOBAL: sim::Allocator = sim::ALLOCATOR;
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
 
 fn main() {
     let rounds: usize = std::env::args()

@@ -10,9 +10,13 @@
 //! rounds of every shipped world).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+#[path = "../benches/support/mod.rs"]
+mod support;
+
 use std::time::{Duration, Instant};
 
 use sim::Simulation;
+use support::median;
 use worlds::{Override, World};
 
 /// As `mrl` runs.
@@ -37,11 +41,6 @@ fn run(world: &World) -> Duration {
     }
     std::hint::black_box(&sim);
     started.elapsed()
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 fn main() {

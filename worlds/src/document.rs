@@ -269,7 +269,9 @@ fn duplicate_key_path(
         inline: None,
         header: None,
     };
-    finder.visit_table(root, &mut FieldPath::root());
+    visit_nodes(root, &mut FieldPath::root(), &mut |node, path| {
+        finder.consider(node, path)
+    });
     let mut path = finder
         .inline
         .map(|(_, p)| p)
@@ -293,41 +295,64 @@ struct TableFinder<'t> {
 }
 
 impl TableFinder<'_> {
-    fn visit_table(&mut self, table: &DeTable<'_>, path: &mut FieldPath) {
-        for (key, value) in table.iter() {
-            path.push(Segment::Key(key.get_ref().to_string()));
-            self.visit_value(value, path);
-            path.pop();
+    fn consider(&mut self, node: Node<'_, '_>, path: &FieldPath) {
+        let Node::Value(value) = node else { return };
+        if !matches!(value.get_ref(), DeValue::Table(_)) {
+            return;
+        }
+        let span = value.span();
+        let opens = self.text.get(span.start..).and_then(|t| t.chars().next());
+        if opens == Some('{') && span.start <= self.target && self.target < span.end {
+            let len = span.end - span.start;
+            if self.inline.as_ref().is_none_or(|(l, _)| len <= *l) {
+                self.inline = Some((len, path.clone()));
+            }
+        } else if opens == Some('[')
+            && span.start <= self.target
+            && self.header.as_ref().is_none_or(|(s, _)| span.start >= *s)
+        {
+            self.header = Some((span.start, path.clone()));
         }
     }
+}
 
-    fn visit_value(&mut self, value: &Spanned<DeValue<'_>>, path: &mut FieldPath) {
-        match value.get_ref() {
-            DeValue::Table(table) => {
-                let span = value.span();
-                let opens = self.text.get(span.start..).and_then(|t| t.chars().next());
-                if opens == Some('{') && span.start <= self.target && self.target < span.end {
-                    let len = span.end - span.start;
-                    if self.inline.as_ref().is_none_or(|(l, _)| len <= *l) {
-                        self.inline = Some((len, path.clone()));
-                    }
-                } else if opens == Some('[')
-                    && span.start <= self.target
-                    && self.header.as_ref().is_none_or(|(s, _)| span.start >= *s)
-                {
-                    self.header = Some((span.start, path.clone()));
-                }
-                self.visit_table(table, path);
+/// A key's span or a value of a spanned document, as [`visit_nodes`] hands them over.
+enum Node<'r, 'a> {
+    Key(Range<usize>),
+    Value(&'r Spanned<DeValue<'a>>),
+}
+
+/// Calls `visit` on every key and value under `table`, depth first in document order (a key,
+/// then its value, then what the value holds), with the path of each.
+fn visit_nodes<'r, 'a>(
+    table: &'r DeTable<'a>,
+    path: &mut FieldPath,
+    visit: &mut dyn FnMut(Node<'r, 'a>, &FieldPath),
+) {
+    for (key, value) in table.iter() {
+        path.push(Segment::Key(key.get_ref().to_string()));
+        visit(Node::Key(key.span()), path);
+        visit_value(value, path, visit);
+        path.pop();
+    }
+}
+
+fn visit_value<'r, 'a>(
+    value: &'r Spanned<DeValue<'a>>,
+    path: &mut FieldPath,
+    visit: &mut dyn FnMut(Node<'r, 'a>, &FieldPath),
+) {
+    visit(Node::Value(value), path);
+    match value.get_ref() {
+        DeValue::Table(table) => visit_nodes(table, path, visit),
+        DeValue::Array(array) => {
+            for (i, item) in array.iter().enumerate() {
+                path.push(Segment::Index(i));
+                visit_value(item, path, visit);
+                path.pop();
             }
-            DeValue::Array(array) => {
-                for (i, item) in array.iter().enumerate() {
-                    path.push(Segment::Index(i));
-                    self.visit_value(item, path);
-                    path.pop();
-                }
-            }
-            _ => {}
         }
+        _ => {}
     }
 }
 
@@ -368,30 +393,6 @@ impl Finder {
             self.preceding = Some((span.start, path.clone()));
         }
     }
-
-    fn visit_table(&mut self, table: &DeTable<'_>, path: &mut FieldPath) {
-        for (key, value) in table.iter() {
-            path.push(Segment::Key(key.get_ref().to_string()));
-            self.consider(key.span(), path);
-            self.visit_value(value, path);
-            path.pop();
-        }
-    }
-
-    fn visit_value(&mut self, value: &Spanned<DeValue<'_>>, path: &mut FieldPath) {
-        self.consider(value.span(), path);
-        match value.get_ref() {
-            DeValue::Table(table) => self.visit_table(table, path),
-            DeValue::Array(array) => {
-                for (i, item) in array.iter().enumerate() {
-                    path.push(Segment::Index(i));
-                    self.visit_value(item, path);
-                    path.pop();
-                }
-            }
-            _ => {}
-        }
-    }
 }
 
 /// The field path of the key or value at `span` in `root`.
@@ -401,7 +402,10 @@ pub(crate) fn path_at(root: &DeTable<'_>, span: &Range<usize>) -> FieldPath {
         best: None,
         preceding: None,
     };
-    finder.visit_table(root, &mut FieldPath::root());
+    visit_nodes(root, &mut FieldPath::root(), &mut |node, path| match node {
+        Node::Key(span) => finder.consider(span, path),
+        Node::Value(value) => finder.consider(value.span(), path),
+    });
     finder
         .best
         .or(finder.preceding)

@@ -77,3 +77,10 @@ pub fn replay_configs(recording: &recordings::Recording) -> [sim::mrl::MrlConfig
     pf_5000.active = sim::mrl::EstimatorKind::Pf;
     [own, all_5000, pf_5000]
 }
+
+/// The median of `v` (the upper one of an even count).
+#[allow(dead_code)] // the examples that compare rounds
+pub fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}

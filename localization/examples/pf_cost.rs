@@ -11,10 +11,8 @@
 //!
 //! `GAP_US=N` makes the caller spin N µs before each update (only the update
 //! is timed), as `mrl replay` does other work between two fixes: on the pool
-//! the other worker then goes to sleep and each update pays its wake-up.
-//! Measured on the 2-core VM, 5000 particles on the pool: 62 µs per update
-//! back to back, 90 µs with a 20 µs gap, 101 µs with 50-100 µs gaps (the
-//! sequential update: 104 µs).
+//! the other worker then goes to sleep and each update pays its wake-up
+//! (figures in `docs/particle-filter.md`).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use localization::estimator::{InitialState, PositionEstimator};

@@ -10,15 +10,10 @@
 use std::f64::consts::{PI, TAU};
 
 use nalgebra::{Rotation2, Vector2, Vector3};
+use robots::wrap_angle;
 use serde::Deserialize;
 
 use crate::{LocalizationError, Result};
-
-/// Wraps an angle to (-pi, pi].
-pub fn wrap_angle(angle_rad: f64) -> f64 {
-    let a = (angle_rad + PI).rem_euclid(TAU) - PI;
-    if a <= -PI { a + TAU } else { a }
-}
 
 /// Eq. (8.3): the formation centre p_C, the mean of the robots' (x, y).
 /// Errors on an empty slice or non-finite positions.

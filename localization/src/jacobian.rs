@@ -28,7 +28,7 @@
 //!
 //! C.9-C.13, C.16-C.18, C.21, C.22-C.27 and C.28-C.30 check out against finite
 //! differences of the determinants (ranges held fixed, as `q_z` treats them), to 2e-8
-//! (checked by hand in a review, not in the test suite: the Jacobian here does not use
+//! (checked by hand, not in the test suite: the Jacobian here does not use
 //! them). C.19 and C.20 do not: the pure-range
 //! terms of both brackets of C.19 and of the `v23` bracket of C.20 carry wrong signs.
 //! The coefficient of `v12` in C.19 should read

@@ -161,10 +161,10 @@ pub fn sphere_intersection_radius(d_m: f64, r_i: f64, r_j: f64) -> Option<f64> {
 /// lies in the base plane. The rounding bound is
 /// `64 eps (1 + |k1| + |k2|)^2 (l_min^2 + L^2)` (`L` the longest side): `h^2` is the
 /// difference of `l_min^2` and `|p_ub - p_i|^2`, and the error of `p_ub` grows with
-/// its distance from the stations, `(1 + |k1| + |k2|)` sizes. (The former bound
-/// `16 eps (l_min^2 + L^2)` without that factor rejected 7 of the 20000 exactly
-/// in-plane receivers of the test `in_plane_receivers_are_found_with_zero_height`,
-/// and about 0.9 % in a reviewer's draws, as `NoRealHeight`.)
+/// its distance from the stations, `(1 + |k1| + |k2|)` sizes. (Without that factor,
+/// `16 eps (l_min^2 + L^2)` rejects some exactly in-plane receivers far from the
+/// stations as `NoRealHeight`: 7 of the 20000 of the test
+/// `in_plane_receivers_are_found_with_zero_height`.)
 pub fn trilaterate(
     stations: &[Vector3<f64>; 3],
     ranges_m: &[f64; 3],

@@ -2,12 +2,13 @@
 //! formation initialisation (Eq. 10.1-10.6) as a user of the crate sees them.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+use robots::wrap_angle;
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use localization::LocalizationError;
 use localization::formation::{
     ControlMode, FormationController, FormationControllerConfig, HeadingRule, formation_center,
-    formation_heading, rotation_velocity, wrap_angle,
+    formation_heading, rotation_velocity,
 };
 use localization::init::{Placement, SideLengths, positions_from_sides, positions_from_sides_at};
 use localization::propagation::{StationCovariances, dop, sep_det, trilaterate_with_covariance};

@@ -126,14 +126,14 @@ pub mod schema_name {
 /// A simulated time as a Foxglove timestamp (seconds and nanoseconds since the start of the
 /// run). `t_ns` must be non-negative (the writers check).
 pub(crate) fn timestamp(t_ns: i64) -> Timestamp {
-    let t = t_ns.max(0) as u64;
-    let sec = u32::try_from(t / 1_000_000_000).unwrap_or(u32::MAX);
-    Timestamp::new(sec, (t % 1_000_000_000) as u32)
+    let t = t_ns.max(0);
+    let sec = u32::try_from(t / robots::NS_PER_S).unwrap_or(u32::MAX);
+    Timestamp::new(sec, (t % robots::NS_PER_S) as u32)
 }
 
 /// A Foxglove timestamp back to simulated nanoseconds.
 pub(crate) fn timestamp_ns(ts: &Option<Timestamp>) -> i64 {
-    ts.map_or(0, |t| i64::from(t.sec()) * 1_000_000_000 + i64::from(t.nsec()))
+    ts.map_or(0, |t| i64::from(t.sec()) * robots::NS_PER_S + i64::from(t.nsec()))
 }
 
 /// A [`Vec3`] as a Foxglove vector.

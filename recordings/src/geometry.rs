@@ -3,6 +3,8 @@
 
 use nalgebra::{Matrix2, Matrix3, Rotation3, SymmetricEigen, UnitQuaternion, Vector3};
 
+use robots::wrap_angle;
+
 use crate::RecordingError;
 use crate::frames::{Mat3, Vec3, WallInfo};
 
@@ -49,18 +51,6 @@ pub fn quaternion_to_yaw(q: &[f64; 4]) -> f64 {
     } else {
         (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
     }
-}
-
-/// Wraps an angle to (-π, π].
-pub fn wrap_angle(a: f64) -> f64 {
-    let two_pi = std::f64::consts::TAU;
-    let mut r = a % two_pi;
-    if r <= -std::f64::consts::PI {
-        r += two_pi;
-    } else if r > std::f64::consts::PI {
-        r -= two_pi;
-    }
-    r
 }
 
 /// The `k_sigma` ellipsoid of a position covariance: half axes and orientation.

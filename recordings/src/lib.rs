@@ -12,6 +12,7 @@ pub mod codec;
 pub mod error;
 pub mod frames;
 pub mod geometry;
+pub mod mcap_blueprint;
 pub mod mcap_integrity;
 pub mod mcap_reader;
 pub mod mcap_writer;
@@ -31,6 +32,7 @@ pub use frames::{
     RobotEstimateFrame, RobotInfo, RobotMetrics, RunHeader, SolvabilitySliceFrame, TriadChoice, TruthFrame,
     UpdateOutcome, UpdateReportRecord, Vec3, WallInfo,
 };
+pub use mcap_blueprint::{mcap_blueprint, write_mcap_blueprint};
 pub use mcap_integrity::{Damage, DamagedPart};
 pub use mcap_reader::{
     ChannelSummary, McapReader, McapSummary, Recording, Records, SalvageReport, Salvaged,

@@ -411,7 +411,7 @@ impl<W: Write + Seek> McapWriter<W> {
         if pending.bytes.len() as u64 >= self.config.chunk_size_bytes {
             self.write_group(group)?;
         }
-        let span_ns = (self.config.chunk_span_s * 1e9).min(u64::MAX as f64) as u64;
+        let span_ns = (self.config.chunk_span_s * robots::NS_PER_S as f64).min(u64::MAX as f64) as u64;
         for g in ChunkGroup::ALL {
             let oldest = self.pending[g as usize].messages.first().map(|(h, _)| h.log_time);
             if oldest.is_some_and(|o| t.saturating_sub(o) >= span_ns) {

@@ -665,7 +665,7 @@ impl RerunWriter {
     fn nees_band_due(&mut self, t_ns: i64) -> bool {
         let due = self
             .nees_band_at_ns
-            .is_none_or(|at| t_ns < at || t_ns - at >= (SERIES_FLUSH_S * 1e9) as i64);
+            .is_none_or(|at| t_ns < at || t_ns - at >= (SERIES_FLUSH_S * robots::NS_PER_S as f64) as i64);
         if due {
             self.nees_band_at_ns = Some(t_ns);
         }
@@ -685,7 +685,9 @@ impl RerunWriter {
     /// Sends the buffered rows and samples when [`SERIES_FLUSH_S`] of simulated time passed
     /// since the last time (or time went back).
     fn maybe_flush(&mut self, t_ns: i64) -> Result<(), RecordingError> {
-        if t_ns < self.series_flushed_ns || t_ns - self.series_flushed_ns >= (SERIES_FLUSH_S * 1e9) as i64 {
+        if t_ns < self.series_flushed_ns
+            || t_ns - self.series_flushed_ns >= (SERIES_FLUSH_S * robots::NS_PER_S as f64) as i64
+        {
             self.series_flushed_ns = t_ns;
             self.flush_series()?;
         }

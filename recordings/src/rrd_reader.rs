@@ -23,6 +23,8 @@ pub struct RrdContents {
     pub rows_per_entity: BTreeMap<String, u64>,
     /// Timelines used by the recording store.
     pub timelines: BTreeSet<String>,
+    /// Application id of the blueprint store (the recordings it applies to).
+    pub blueprint_application_id: Option<String>,
     /// Entity paths of the blueprint store (empty when no blueprint was sent).
     pub blueprint_entities: BTreeSet<String>,
     /// The text values of the blueprint store, by `entity:component` (e.g.
@@ -56,8 +58,10 @@ pub fn read_rrd(path: impl AsRef<Path>) -> Result<RrdContents, RecordingError> {
         out.message_count += 1;
         match msg {
             LogMsg::SetStoreInfo(info) => {
-                if info.info.store_id.kind() == rerun::StoreKind::Recording {
-                    out.application_id = Some(info.info.store_id.application_id().to_string());
+                let application_id = Some(info.info.store_id.application_id().to_string());
+                match info.info.store_id.kind() {
+                    rerun::StoreKind::Recording => out.application_id = application_id,
+                    rerun::StoreKind::Blueprint => out.blueprint_application_id = application_id,
                 }
             }
             LogMsg::ArrowMsg(store_id, arrow) => {

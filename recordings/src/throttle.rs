@@ -11,7 +11,7 @@ impl Throttle {
     /// A throttle at `rate_hz` (> 0).
     pub(crate) fn new(rate_hz: f64) -> Self {
         Self {
-            period_ns: (1e9 / rate_hz).round() as i64,
+            period_ns: (robots::NS_PER_S as f64 / rate_hz).round() as i64,
             last_ns: None,
         }
     }

@@ -13,21 +13,26 @@ use re_mcap::{DecoderRegistry, TopicFilter};
 use recordings::prelude::*;
 use recordings::summary_from_bytes;
 
-#[test]
-fn the_rerun_importer_decodes_every_channel_including_the_mrl_records() {
-    let bytes = mcap_bytes(&frames(2.0), &McapConfig::default());
-    let summary = re_mcap::read_summary(std::io::Cursor::new(&bytes))
+/// The chunks re_mcap's decoders make of an MCAP, as `rerun run.mcap` imports it, without the
+/// raw fallback: a channel no real decoder understands yields nothing.
+fn imported_chunks(bytes: &[u8]) -> Vec<rerun::log::Chunk> {
+    let summary = re_mcap::read_summary(std::io::Cursor::new(bytes))
         .unwrap()
         .unwrap();
     let emitter = TestEmitter::default();
-    // Without the raw fallback: a channel no real decoder understands yields nothing.
     DecoderRegistry::all_without_raw_fallback()
-        .plan(&bytes, &summary, &TopicFilter::default())
+        .plan(bytes, &summary, &TopicFilter::default())
         .unwrap()
-        .run(&bytes, &summary, rerun::time::TimeType::TimestampNs, &*emitter)
+        .run(bytes, &summary, rerun::time::TimeType::TimestampNs, &*emitter)
         .unwrap();
+    emitter.finish()
+}
+
+#[test]
+fn the_rerun_importer_decodes_every_channel_including_the_mrl_records() {
+    let bytes = mcap_bytes(&frames(2.0), &McapConfig::default());
     let mut rows: BTreeMap<String, usize> = BTreeMap::new();
-    for chunk in emitter.finish() {
+    for chunk in imported_chunks(&bytes) {
         // Static chunks describe the channel (schema, metadata); the messages are temporal.
         if chunk.is_static() {
             continue;
@@ -57,4 +62,62 @@ fn the_rerun_importer_decodes_every_channel_including_the_mrl_records() {
             );
         }
     }
+}
+
+/// `run.rbl` beside `run.mcap` lays out what the importer makes of it: the blueprint is for the
+/// application id the viewer gives an MCAP it opens (the file's stem), its time panel is on a
+/// timeline the importer writes, and its 3D view has transforms and poses to draw.
+#[test]
+fn the_mcap_blueprint_matches_what_the_importer_makes_of_the_mcap() {
+    let dir = common::out_path("mcap-blueprint");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mcap_path = dir.join("run.mcap");
+    let rbl = recordings::write_mcap_blueprint(&mcap_path).unwrap();
+    assert_eq!(rbl, dir.join("run.rbl"));
+    let c = recordings::read_rrd(&rbl).unwrap();
+    assert_eq!(c.blueprint_application_id.as_deref(), Some("run"), "{c:?}");
+    assert!(c.blueprint_activated, "{c:?}");
+    assert_eq!(c.application_id, None, "an .rbl holds no recording: {c:?}");
+    let timeline = c
+        .blueprint_strings
+        .get("time_panel:TimePanelBlueprint:timeline")
+        .cloned()
+        .unwrap_or_default();
+    assert_eq!(timeline, vec!["message_log_time".to_string()], "{c:?}");
+    let strings = |suffix: &str| -> Vec<String> {
+        c.blueprint_strings
+            .iter()
+            .filter(|(k, _)| k.ends_with(suffix))
+            .flat_map(|(_, v)| v.clone())
+            .collect()
+    };
+    assert!(strings(":class_identifier").iter().any(|v| v == "3D"), "{c:?}");
+    assert!(
+        strings(":display_name").iter().any(|v| v == "scene (run.mcap)"),
+        "{c:?}"
+    );
+
+    let bytes = mcap_bytes(&frames(2.0), &McapConfig::default());
+    let mut timelines = std::collections::BTreeSet::new();
+    let mut components: BTreeMap<String, std::collections::BTreeSet<String>> = BTreeMap::new();
+    for chunk in imported_chunks(&bytes) {
+        timelines.extend(chunk.timelines().keys().map(|t| t.to_string()));
+        components
+            .entry(chunk.entity_path().to_string())
+            .or_default()
+            .extend(chunk.component_descriptors().map(|d| d.component.to_string()));
+    }
+    assert!(
+        timelines.contains(&timeline[0]),
+        "importer timelines {timelines:?}"
+    );
+    for (entity, component) in [
+        ("/tf/truth", "Transform3D:translation"),
+        ("/tf/robot_estimates", "Transform3D:translation"),
+        ("/truth/robots", "InstancePoses3D:translations"),
+    ] {
+        let got = components.get(entity).cloned().unwrap_or_default();
+        assert!(got.contains(component), "{entity}: {got:?}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -13,7 +13,9 @@ mod pid;
 pub mod quadrotor;
 pub mod robot_ekf;
 pub mod scan_match;
+mod segment_script;
 mod umb;
+pub mod units;
 
 pub use drive::WheelSpeedLoop;
 pub use encoder::{Encoder, EncoderParams};
@@ -30,18 +32,19 @@ pub use quadrotor::{
     Mixer, QuadrotorCommand, QuadrotorController, QuadrotorGains, QuadrotorParams, QuadrotorSetpoint,
     QuadrotorState, RotorLag,
 };
+pub use segment_script::SegmentScript;
 pub use umb::{
     UmbCalibration, UmbMeasurements, UmbRun, UmbSegment, Umbmark, calibrate_umb, drive_segments,
     umbmark_differential,
 };
+pub use units::{GRAVITY_MPS2, NS_PER_S, ns_from_s, s_from_ns, wrap_angle};
 
 /// The types most users need.
 pub mod prelude {
-    pub use crate::quadrotor::GRAVITY_MPS2;
     pub use crate::{
-        DcMotor, Encoder, EncoderParams, Mixer, MotorParams, Odometry, OdometryNoise, OmniGeometry,
-        OmniKinematics, PathSample, PathSpec, Pid, PidGains, QuadrotorController, QuadrotorGains,
-        QuadrotorParams, QuadrotorSetpoint, QuadrotorState, RobotsError, RotorLag, UmbCorrection,
-        WheelDeviations, WheelSpeedLoop, calibrate_umb,
+        DcMotor, Encoder, EncoderParams, GRAVITY_MPS2, Mixer, MotorParams, Odometry, OdometryNoise,
+        OmniGeometry, OmniKinematics, PathSample, PathSpec, Pid, PidGains, QuadrotorController,
+        QuadrotorGains, QuadrotorParams, QuadrotorSetpoint, QuadrotorState, RobotsError, RotorLag,
+        UmbCorrection, WheelDeviations, WheelSpeedLoop, calibrate_umb,
     };
 }

@@ -36,17 +36,9 @@
 //! [`RobotEkf::covariance`] and [`RobotEkf::position_covariance_xyz`].
 
 use crate::scan_match::ScanMatch;
+use crate::units::wrap_angle;
 use crate::{Odometry, OdometryNoise, RobotsError};
 use nalgebra::{Matrix3, Vector3};
-use std::f64::consts::PI;
-
-/// Wraps an angle to (-pi, pi] \[rad\]. A non-finite input gives NaN.
-pub fn wrap_angle(angle_rad: f64) -> f64 {
-    let two_pi = 2.0 * PI;
-    let wrapped = angle_rad - two_pi * ((angle_rad - PI) / two_pi).ceil();
-    // Guard the open end against rounding (e.g. -pi + tiny turning into exactly -pi).
-    if wrapped <= -PI { wrapped + two_pi } else { wrapped }
-}
 
 /// One odometry prediction: the new pose `g^p(u_t, p_{t-1})` (Eq. 4.21, 4.24) and its Jacobians.
 #[derive(Debug, Clone, Copy, PartialEq)]

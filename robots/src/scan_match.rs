@@ -14,7 +14,7 @@
 //! (see [`ScanMatchConfig::prior_sigma_xy_m`]).
 
 use crate::RobotsError;
-use crate::robot_ekf::wrap_angle;
+use crate::units::wrap_angle;
 use nalgebra::{Matrix3, Vector2, Vector3};
 use segment_grid::SegmentGrid;
 use std::fmt;
@@ -872,8 +872,8 @@ impl ScanMatcher {
 /// map errors, a tilted scanner. The thesis takes `Q_t^r` from its SLAM package and gives no
 /// formula.
 ///
-/// The previous form, `(H / s_r^2 + P)^-1` with one residual variance `s_r^2` floored at
-/// `sigma0^2`, counted every beam as if it hit its wall square on: about 2x conservative in yaw
+/// One residual variance for all beams, `(H / s_r^2 + P)^-1` with `s_r^2` floored at
+/// `sigma0^2`, would count every beam as if it hit its wall square on: about 2x conservative in yaw
 /// (`tests/scan_match.rs`). Along a corridor, where the walls constrain nothing, `H` and `M` are
 /// empty in that direction and both forms give the prior's variance, so the degenerate
 /// direction still reports its ignorance.

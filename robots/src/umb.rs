@@ -303,8 +303,8 @@ const REFINEMENT_TOLERANCE: f64 = 1e-6;
 /// update is below 1e-12 (a few passes for consistent data; noisy ends converge more slowly). If
 /// the last of [`REFINEMENT_PASSES`] still moves a factor by more than [`REFINEMENT_TOLERANCE`],
 /// the estimate is not a calibration of the data and the result is
-/// [`RobotsError::DegenerateCalibration`] (it used to be returned after 20 passes whatever its last
-/// update: up to 5e-2 for robots 15 % off with 7 cm end errors). With ideal-robot data this recovers the factors to
+/// [`RobotsError::DegenerateCalibration`] rather than an estimate whose last update still moved
+/// (up to 5e-2 for robots 15 % off with 7 cm end errors). With ideal-robot data this recovers the factors to
 /// rounding; the first-order pass alone is good to about `|beta| + |alpha|` relative to each
 /// deviation. `per_wheel` and `scale` report the classic first-order numbers of the measured data.
 pub fn calibrate_umb(geometry: &OmniGeometry, m: &UmbMeasurements) -> Result<UmbCalibration, RobotsError> {

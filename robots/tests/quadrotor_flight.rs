@@ -2,7 +2,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use nalgebra::{UnitQuaternion, Vector3, Vector4};
-use robots::quadrotor::GRAVITY_MPS2;
+use robots::GRAVITY_MPS2;
 use robots::{
     Mixer, PathSpec, QuadrotorController, QuadrotorGains, QuadrotorParams, QuadrotorSetpoint, QuadrotorState,
     RotorLag,

@@ -5,9 +5,9 @@
 use nalgebra::{Matrix3, Vector3};
 use robots::RobotsError;
 use robots::robot_ekf::{
-    OdometryInput, OdometryModel, OdometryStep, RobotEkf, RobotEkfConfig, UpdateOutcome, wrap_angle,
+    OdometryInput, OdometryModel, OdometryStep, RobotEkf, RobotEkfConfig, UpdateOutcome,
 };
-use robots::{EncoderParams, Odometry, OdometryNoise, OmniGeometry, UmbCorrection};
+use robots::{EncoderParams, Odometry, OdometryNoise, OmniGeometry, UmbCorrection, wrap_angle};
 use std::f64::consts::PI;
 
 mod common;

@@ -28,12 +28,9 @@ pub mod sweep;
 ///
 /// A recorded run allocates its snapshots on the simulation thread and frees them on the
 /// recorder thread, which glibc's malloc pays for on the simulation thread (arena locking,
-/// consolidation: `perf record` of `mrl run worlds/rt_circle.toml`, malloc, free and
-/// consolidation 4.1 % of the recorded run's samples against 0.7 % of the bare run's; copies
-/// 2.6 against 0.8 %). mimalloc's per-thread heaps take a foreign thread's frees without
-/// that. Measured with `examples/recording_overhead.rs`, three interleaved rounds of 10
-/// bare/recorded pairs: the recorded run's fastest three 275-289 ms against 296-316 ms with
-/// glibc's malloc, the bare run's 236-245 against 240-256 ms. The allocator changes no result.
+/// consolidation); mimalloc's per-thread heaps take a foreign thread's frees without that
+/// (measurements in `docs/performance-log.md`, "The global allocator"). The allocator changes
+/// no result.
 pub type Allocator = mimalloc::MiMalloc;
 
 /// The [`Allocator`] value for `#[global_allocator]`.

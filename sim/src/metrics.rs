@@ -19,7 +19,7 @@ use nalgebra::{Matrix3, Vector2, Vector3};
 use serde::Serialize;
 
 use crate::mrl::{EstimatorKind, FixFailures, MrlConfig, MrlStepOutput, RangeUsed};
-use crate::scheduler::{ns_from_s, s_from_ns};
+use robots::units::{ns_from_s, s_from_ns};
 
 /// A step counts as tracked when the 3D error is at most this (m).
 pub const TRACKED_THRESHOLD_M: f64 = 0.5;
@@ -420,10 +420,9 @@ impl MaxAbs {
 /// Approximations: "at the true positions" holds for the target; `H_i` takes
 /// the node's estimated station positions, `σ_l` the camera's sigma at the
 /// measured range, and `Σ_0` the first fix's `Q_t`. Each range enters at its
-/// own time within the step ([`PositionCrlb::advance`]; added after the whole
-/// step's `Q`, as before session 8, the bound came out about 2.7 % lower in 3D
-/// RMS, a review's re-implementation with 3 robots at 5-7 Hz, sigma 0.05; the
-/// receiver is taken at the step's true position). And it is the bound for a target
+/// own time within the step ([`PositionCrlb::advance`]): adding a step's ranges
+/// after its whole `Q` would understate the bound; the receiver is taken at the
+/// step's true position. And it is the bound for a target
 /// moving as the process model says (the `sigma_R` random walk); the shipped
 /// quadrotors follow their commands more closely, so the estimators can beat it.
 #[derive(Debug, Clone, PartialEq)]

@@ -11,73 +11,8 @@
 //! from the configuration), which is what `mrl replay` relies on.
 //! [`MrlInput`] names the three inputs for recordings.
 //!
-//! # Aligning the asynchronous ranges
-//!
-//! The cameras run at 5-7 Hz with jitter, each on its own clock; the robots
-//! push poses at 100 Hz; the MRL steps at 100 Hz. At the step at time `t_k`:
-//!
-//! 1. Each robot holds only its newest range. A range is *valid* when
-//!    `0 <= t_k - t_r <= range_window_s` and its robot has pushed a pose;
-//!    an older range is dropped (and counted if it never made a fix).
-//! 2. Each valid range gets its own station pose: the robot's pose history
-//!    (a ring buffer, [`MrlConfig::pose_history_len`] poses) interpolated
-//!    linearly at the range's time `t_r` (position and covariance; clamped to
-//!    the oldest/newest pose outside the stored span, no extrapolation).
-//! 3. Motion compensation ([`MrlConfig::compensate_motion`], on by default):
-//!    the quadrotor moved by `Δ = D(t_k) - D(t_r)` since the range was
-//!    measured, `D` the integral of the commanded velocity `u_t` (exactly the
-//!    motion the process model Eq. 5.1 predicts). The range is moved to the
-//!    step time along its line of sight, `l' = l + û·Δ`, `û` the unit vector
-//!    from the station to the active estimator's predicted position (first
-//!    order in `Δ`; the second-order term `|Δ|²/2l` is below 5 mm for
-//!    `|Δ| = 0.1 m` at 1 m). Each range is then a measurement of the position
-//!    at the step time; the error of the commanded displacement is not added
-//!    to its variance. The stations stay where the robots were at the range
-//!    times (shifting the stations instead would be exact under the model but
-//!    would move collinear robots off their line and hide Eq. 3.12). Before
-//!    initialisation there is no estimate and no compensation.
-//! 4. The estimators are predicted to `t_k` with `u_t` over
-//!    `dt = t_k - t_{k-1}` (Eq. 5.1), then updated:
-//!    * the range-level EKF with every *fresh* valid range (valid for the
-//!      first time), 1 to `n` of them, in order of measurement time: each range
-//!      updates it exactly once, at the first step after it was measured;
-//!    * the EKF and the PF with the fix of the chosen triad, computed only
-//!      when none of the triad's three ranges has been in a fix before. A new
-//!      fix therefore waits until all three cameras of the triad have produced
-//!      a new range (about 5-6 Hz with 5-7 Hz cameras), and consecutive fixes
-//!      share no range: their errors are independent, as the filters assume.
-//!      (Re-using the latest ranges at every 100 Hz step would feed the same
-//!      range error to the filters about twenty times and make them
-//!      overconfident.)
-//!
-//! The fix is applied as a measurement of the position at `t_k`
-//! ([`FixOutput`] has its range ages). With motion compensation its latency is
-//! only the error of the commanded displacement; without, it is a blend of the
-//! positions at its three range times, a latency of `mean_range_age_s`
-//! (about 40 ms with 5-7 Hz cameras: the fix is computed when the last of the
-//! three arrives). A range update likewise has a latency of at most one MRL
-//! period plus the camera's own delay, minus what the compensation removes.
-//!
-//! # Triad choice
-//!
-//! Once initialised, the triad is chosen every step by the policy
-//! ([`localization::triad::TriadSelector`]) at the active estimator's
-//! position before the fix (after this step's range updates, for the range
-//! EKF), among robots with a valid range (a triad with a robot
-//! without one is rejected by the scorer; with the DOP-threshold policy a
-//! dropout of one of the current triad's cameras therefore moves the choice on
-//! along the order, and it comes back only once the new triad's DOP reaches
-//! the threshold and the order is scanned again from its start). If the policy
-//! finds no usable triad
-//! (every DOP fails, e.g. collinear robots), the node falls back to the three
-//! shortest valid ranges (Eq. 8.2) and still attempts the fix, so the failure
-//! is counted by its kind. Before initialisation (no estimate to score at),
-//! triads of fresh ranges are tried in order of increasing sum of measured
-//! ranges (Eq. 8.2 generalised) and the first fix that succeeds initialises
-//! every estimator ([`localization::estimator::InitialState::from_fix`]),
-//! refined by the fresh ranges of the robots outside its triad (with more than
-//! three robots; `MrlNode::refine_initial`), unless [`MrlConfig::initial`]
-//! gives the initial state.
+//! How the asynchronous ranges are aligned to a step (pose interpolation, motion
+//! compensation, fresh ranges only) and how the triad is chosen: `docs/mrl-node.md`.
 
 mod config;
 mod history;
@@ -101,7 +36,7 @@ pub use output::{
 };
 
 use crate::SimError;
-use crate::scheduler::{ns_from_s, s_from_ns};
+use robots::units::{ns_from_s, s_from_ns};
 use scorer::StepScorer;
 
 /// One input of the node, in the order the loop delivered it (for recordings

@@ -299,7 +299,7 @@ mod tests {
     fn loads(mu: f64, torque: [f64; 3]) -> [WheelLoad; 3] {
         core::array::from_fn(|i| WheelLoad {
             drive_torque_nm: torque[i],
-            normal_n: 6.0 * 9.81 / 3.0,
+            normal_n: 6.0 * robots::GRAVITY_MPS2 / 3.0,
             mu,
             rolling_resistance: 0.0,
         })
@@ -357,7 +357,7 @@ mod tests {
             0.002,
             DEFAULT_CREEP_STIFFNESS_N_S_PER_M,
         );
-        let limit = 0.1 * 6.0 * 9.81 / 3.0;
+        let limit = 0.1 * 6.0 * robots::GRAVITY_MPS2 / 3.0;
         assert!(huge.saturated[0]);
         assert!(
             (huge.rim_force_n[0] - limit).abs() < 1e-9,

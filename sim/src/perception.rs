@@ -63,8 +63,8 @@ impl Perception {
             let scan = lrf.empty_scan(robot_id);
             // Scans start one period in, staggered per robot by a physics step.
             let period_s = 1.0 / world.sensors.lrf.rate_hz;
-            let start_ns = crate::scheduler::ns_from_s(period_s)
-                + index as i64 * crate::scheduler::ns_from_s(world.settings.physics_step_s);
+            let start_ns =
+                robots::ns_from_s(period_s) + index as i64 * robots::ns_from_s(world.settings.physics_step_s);
             Some(LrfUnit {
                 lrf,
                 matcher,

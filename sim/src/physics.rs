@@ -118,7 +118,7 @@ impl Physics {
     /// An empty world with gravity along -z and a fixed step of `dt_s`.
     pub fn new(dt_s: f64) -> Self {
         let mut world = PhysicsWorld::new();
-        world.gravity = Vector::new(0.0, 0.0, -9.81);
+        world.gravity = Vector::new(0.0, 0.0, -robots::GRAVITY_MPS2 as f32);
         world.integration_parameters.dt = dt_s as f32;
         Self {
             world,

@@ -15,11 +15,10 @@ use rand_distr::{Distribution, Normal};
 use rapier3d::prelude::RigidBodyHandle;
 use robots::robot_ekf::{OdometryInput, OdometryModel, RobotEkf, UpdateOutcome};
 use robots::scan_match::ScanMatch;
-use robots::{DcMotor, Encoder, Odometry, OmniKinematics, PathSpec, Pid, counts_vector};
+use robots::{DcMotor, Encoder, Odometry, OmniKinematics, PathSpec, Pid, SegmentScript, counts_vector};
 use worlds::{EncoderSensor, Floor, RobotSpec, WheelContact};
 
 use crate::SimError;
-use crate::calibration::SegmentScript;
 use crate::omni::{self, OmniWheel, PlanarChassis, RollingRadiusWander, TractionStep, WheelLoad};
 use crate::physics::{ChassisShape, Physics, PlanarState};
 use crate::rng::{self, SimRng};
@@ -287,7 +286,7 @@ impl RobotRig {
         let sample = self.reference.sample(t_s);
         self.reference_offset += self.extra_command * dt_s;
         let offset = self.reference_offset;
-        let heading_error = wrap(sample.heading_rad + offset.z - pose.z);
+        let heading_error = old_wrap(sample.heading_rad + offset.z - pose.z);
         let command = Vector3::new(
             sample.velocity.x + POSITION_GAIN_PER_S * (sample.position.x + offset.x - pose.x),
             sample.velocity.y + POSITION_GAIN_PER_S * (sample.position.y + offset.y - pose.y),
@@ -326,7 +325,7 @@ impl RobotRig {
             velocity: Vector3::new(state.velocity_mps.x, state.velocity_mps.y, state.yaw_rate_rad_s),
         };
         let (s, c) = state.yaw_rad.sin_cos();
-        let normal_n = self.shape.mass_kg * worlds::GRAVITY_M_S2 / 3.0;
+        let normal_n = self.shape.mass_kg * robots::GRAVITY_MPS2 / 3.0;
         let mut loads = [WheelLoad {
             drive_torque_nm: 0.0,
             normal_n,
@@ -384,8 +383,7 @@ impl RobotRig {
     }
 }
 
-/// Wraps an angle to (-pi, pi].
-pub fn wrap(angle_rad: f64) -> f64 {
+fn old_wrap(angle_rad: f64) -> f64 {
     let a = (angle_rad + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
     if a <= -std::f64::consts::PI {
         a + std::f64::consts::TAU

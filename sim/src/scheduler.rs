@@ -5,20 +5,7 @@
 //! fire when the clock reaches their next tick. Time is integer nanoseconds, so
 //! a 100 Hz loop on a 2 ms step fires exactly every fifth step, forever.
 
-/// Nanoseconds per second.
-pub const NS_PER_S: i64 = 1_000_000_000;
-
-/// Converts seconds to integer nanoseconds (rounded to the nearest).
-#[inline]
-pub fn ns_from_s(t_s: f64) -> i64 {
-    (t_s * NS_PER_S as f64).round() as i64
-}
-
-/// Converts integer nanoseconds to seconds.
-#[inline]
-pub fn s_from_ns(t_ns: i64) -> f64 {
-    t_ns as f64 / NS_PER_S as f64
-}
+use robots::units::ns_from_s;
 
 /// A periodic task on the simulation clock.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -16,11 +16,12 @@ use crate::perception::Perception;
 use crate::physics::{BodyState, Physics, PlanarState};
 use crate::quadrotor::{NavigationInput, QuadrotorRig};
 use crate::robot::RobotRig;
-use crate::scheduler::{Periodic, ns_from_s, s_from_ns};
+use crate::scheduler::Periodic;
 use crate::sensors::CameraEvent;
+use robots::units::{ns_from_s, s_from_ns};
 
 /// Longest wait for every robot's first camera range before the MRL starts (ns).
-const MRL_START_WAIT_NS: i64 = 1_000_000_000;
+const MRL_START_WAIT_NS: i64 = robots::NS_PER_S;
 
 /// Half extent of the floor slab (m).
 const FLOOR_HALF_EXTENT_M: f64 = 200.0;

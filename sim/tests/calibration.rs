@@ -143,6 +143,37 @@ fn check_of_a_directory_validates_its_world_files_and_skips_cargo_toml() {
     );
 }
 
+/// `mrl check worlds/*.toml` as a shell expands it: every `*.toml` file in `worlds/` is a world
+/// (the format's crate lives in `worlds/format/`, out of the glob's way).
+#[test]
+fn check_of_every_toml_file_in_worlds_passes() {
+    let dir = shipped_world_path("hover.toml").parent().unwrap().to_path_buf();
+    let mut files: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.path())
+        .filter(|p| p.is_file() && p.extension().is_some_and(|x| x == "toml"))
+        .map(|p| p.to_string_lossy().into_owned())
+        .collect();
+    files.sort();
+    assert!(files.len() >= 11, "{files:?}");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_mrl"))
+        .arg("check")
+        .args(&files)
+        .output()
+        .unwrap();
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(out.status.success(), "{stdout}{stderr}");
+    assert_eq!(
+        stdout.lines().filter(|l| l.contains(": ok (")).count(),
+        files.len(),
+        "{stdout}"
+    );
+}
+
 /// `mrl calibrate --seed S --set KEY=VALUE` calibrates the world as `mrl run` would run it: with
 /// encoder noise switched on the estimate moves off the noise-free one, and the seed chooses
 /// the noise.

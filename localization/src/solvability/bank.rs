@@ -164,7 +164,7 @@ impl TriadBank {
 
     /// [`super::solvability_exact_mc`] on the bank's draws: the fraction with
     /// `D(p~1,p~2,p~3,p_u) >= 0` (within rounding) and no negative noisy
-    /// range. About 3 ns per sample. Errors if the receiver is non-finite or
+    /// range. Errors if the receiver is non-finite or
     /// beyond [`super::FAR_RECEIVER_SIDES`].
     pub fn solvability_exact_mc(&self, receiver: &Vector3<f64>) -> Result<f64> {
         let l = self.triad.ranges(receiver)?;

@@ -12,7 +12,7 @@ use crate::Result;
 const GAUSSIAN_SKEW: f64 = 1e-4;
 
 /// Approximates [`super::solvability_exact_mc`] (the real condition
-/// `D(p~1,p~2,p~3,p_u) >= 0`) analytically. About 0.2 us per point.
+/// `D(p~1,p~2,p~3,p_u) >= 0`) analytically.
 ///
 /// How: trilateration sees six lengths, `y = (d12, d13, d23, l1, l2, l3)`.
 /// The ranges are exactly Gaussian; the noisy sides are taken as Gaussian with
@@ -50,7 +50,7 @@ const GAUSSIAN_SKEW: f64 = 1e-4;
 ///   `g_threshold <= 0` branch of `prob_nonnegative`) while the real
 ///   distribution has a tail there;
 /// - sigma_p = sigma_l = 1 m at the centre, z = 1.25 m: 0.376 vs 0.240;
-/// - a review measured errors up to 0.087 with sigma_p = sigma_l = 0.3 m.
+/// - errors up to 0.087 with sigma_p = sigma_l = 0.3 m.
 ///
 /// Use `exact-mc` within a few sigmas of a station and when the sigmas are
 /// not small against the sides.

@@ -18,8 +18,7 @@ use crate::Result;
 /// `solvability_methods::height_condition_implies_pairwise_condition` checks the
 /// implication on draws.) The thesis' criterion, Eq. (7.2), tests the pairs
 /// only, which misses the draws near the base plane where the spheres meet in
-/// pairs but not in a common point. Draws come in antithetic pairs (a draw and its mirror image). About
-/// 25 ns per sample.
+/// pairs but not in a common point. Draws come in antithetic pairs (a draw and its mirror image).
 ///
 /// As in [`crate::trilateration::trilaterate`], a draw with a negative noisy
 /// range fails (squaring it would count it as the range `|l|`; on a station

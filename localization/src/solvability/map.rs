@@ -367,7 +367,7 @@ impl SolvabilityMapper {
     /// This is the thesis' maximum over triads, as Eq. (7.20) writes it. The
     /// thesis' reason for it, that only one formation needs to compute, asks
     /// for `P(at least one triad solves)`, which is at least this maximum:
-    /// the map is a lower bound of "some triad works". In a review's Monte
+    /// the map is a lower bound of "some triad works". In a Monte
     /// Carlo check (not a test here) for the five robots of Eq. (9.1)-(9.5)
     /// with sigma 0.1 m, the union exceeded the maximum by 0.23 on average
     /// and 0.47 at worst. The

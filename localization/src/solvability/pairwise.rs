@@ -30,7 +30,7 @@ const TAIL_SIGMAS: f64 = 8.5;
 /// sigmas of 0, two failures happen together (then `g = A B C D >= 0` again),
 /// the sum counts that event twice, and `P` comes out too low, down to 0.
 /// Against a 1M-draw Monte Carlo of `g >= 0` (sigma_r = 0.1, sigma_d = 0.1414;
-/// a review's check, and the test `pair_probability_undercounts_next_to_a_station`):
+/// the test `pair_probability_undercounts_next_to_a_station`):
 /// means `(0, 3, 3)` give 0.000 against 0.333, `(0.05, 3, 3)` 0.197 against
 /// 0.366. [`solvability_pairwise`] inherits this within about a sigma of a
 /// station.
@@ -92,7 +92,7 @@ pub fn pair_probability(mu_r: f64, mu_big_r: f64, mu_d: f64, sigma_r: f64, sigma
 /// the three pairs treated separately. The real joint probability that all
 /// three pairs intersect is at most this minimum, and the criterion itself
 /// misses the height condition `D(p1,p2,p3,pu) >= 0` (see
-/// [`super::solvability_exact`]). About 0.08 us per point.
+/// [`super::solvability_exact`]).
 pub fn solvability_pairwise(triad: &TriadUncertainty, receiver: &Vector3<f64>) -> Result<f64> {
     let l = triad.ranges(receiver)?;
     let sd = triad.side_sigma_m();

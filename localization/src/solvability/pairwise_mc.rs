@@ -16,8 +16,8 @@ use crate::Result;
 /// the stations and ranges themselves is what that noise stands for, and it
 /// keeps the three pairs correlated as they are (they share stations and
 /// ranges). Like the thesis' criterion it ignores the height condition, see
-/// [`super::solvability_exact_mc`]. Draws come in antithetic pairs (a draw and its mirror image). About
-/// 25 ns per sample. A draw with a negative noisy range fails (a sphere needs
+/// [`super::solvability_exact_mc`]. Draws come in antithetic pairs (a draw and its mirror image).
+/// A draw with a negative noisy range fails (a sphere needs
 /// a radius `>= 0`, and [`crate::trilateration::trilaterate`] rejects it).
 ///
 /// Errors: `samples` 0 or above [`super::MAX_SAMPLES`]; receiver non-finite

@@ -12,12 +12,12 @@ use crate::{LocalizationError, Result};
 /// 10 million. The standard error `sqrt(p (1 - p) / n)` is then at most
 /// 1.6e-4, 50 times below the accuracy of `exact` (0.009 on the test grid) and
 /// below any sensible map threshold step, so more samples buy nothing. It also
-/// bounds the work and memory: 0.25 s per point at 25 ns per fresh sample, and
+/// bounds the work per point and the memory:
 /// a bank of 32 bytes per station and sample plus 48 bytes per triad and
 /// sample (1.6 GB for 5 stations, 4.8 GB more for their 10 triads at the cap;
 /// the allocation itself is fallible, so a machine with less memory gets a
-/// typed error too). Without a cap `--samples` reached `vec![..; n * samples]`,
-/// which panicked ("capacity overflow") at 2^62 and aborted at 2^40.
+/// typed error too). Without a cap, `vec![..; n * samples]` would panic
+/// ("capacity overflow") at 2^62 samples and abort on allocation at 2^40.
 pub const MAX_SAMPLES: usize = 10_000_000;
 
 /// Rejects 0 samples and more than [`MAX_SAMPLES`] with

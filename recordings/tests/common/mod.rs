@@ -416,7 +416,7 @@ pub fn frames(seconds: f64) -> Vec<AnyFrame> {
 }
 
 fn geometry_wrap(a: f64) -> f64 {
-    recordings::geometry::wrap_angle(a)
+    robots::wrap_angle(a)
 }
 
 /// Counts frames by kind.

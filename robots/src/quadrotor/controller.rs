@@ -1,6 +1,7 @@
 //! Cascaded quadrotor controller: position -> velocity -> attitude -> body rates -> rotor speeds.
 
-use super::model::{GRAVITY_MPS2, Mixer, QuadrotorParams};
+use super::model::{Mixer, QuadrotorParams};
+use crate::units::GRAVITY_MPS2;
 use crate::{PathSample, RobotsError};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3, Vector4};
 

@@ -6,4 +6,4 @@ mod model;
 pub use controller::{
     QuadrotorCommand, QuadrotorController, QuadrotorGains, QuadrotorSetpoint, QuadrotorState,
 };
-pub use model::{GRAVITY_MPS2, Mixer, QuadrotorParams, RotorLag};
+pub use model::{Mixer, QuadrotorParams, RotorLag};

@@ -7,10 +7,8 @@
 //! counter-clockwise.
 
 use crate::RobotsError;
+use crate::units::GRAVITY_MPS2;
 use nalgebra::{Matrix4, Vector3, Vector4};
-
-/// Standard gravity [m/s^2].
-pub const GRAVITY_MPS2: f64 = 9.81;
 
 /// Physical constants of a small (~1 kg) X-quadrotor.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]

@@ -171,7 +171,7 @@ pub fn run(args: &ReplayArgs) -> Result<(), CliError> {
         } else {
             println!(
                 "estimates        DIFFER from the recording at {differing} of {steps} steps (first at t = {:.3} s)",
-                first_difference.map_or(0.0, crate::scheduler::s_from_ns)
+                first_difference.map_or(0.0, robots::s_from_ns)
             );
         }
     } else {
@@ -237,10 +237,8 @@ pub enum ReplayError {
 /// The pool's other threads are kept spinning for the replay's duration
 /// ([`on_awake_pool`]): between two fix updates (about 17 MRL steps) an idle rayon worker
 /// falls asleep, and waking it costs each parallel pass most of what the second core saves
-/// (`examples/pf_cost.rs` of `localization`, 5000 particles on the 2-core VM: 62 us per
-/// update back to back, 90-101 us with a 20-100 us gap before each, 104 us sequential).
-/// The spinners steal the passes' chunks as soon as they are forked and return when the
-/// replay does.
+/// (figures in `docs/particle-filter.md`). The spinners steal the passes' chunks as soon as
+/// they are forked and return when the replay does.
 pub fn replay<'a>(
     recording: &'a Recording,
     config: &MrlConfig,

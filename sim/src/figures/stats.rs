@@ -62,7 +62,7 @@ fn quantile(sorted: &[f64], q: f64) -> f64 {
 
 /// Runs the first `settings.seeds` seeds of each claim's sweep and draws them.
 pub fn make(settings: &Settings) -> Result<Section, FiguresError> {
-    let dir = std::path::Path::new(worlds::WORLDS_DIR).join("sweeps");
+    let dir = worlds::worlds_dir().join("sweeps");
     let mut jobs = Vec::new();
     let mut claims = Vec::new();
     for (file, name) in CLAIMS {

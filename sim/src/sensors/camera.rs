@@ -11,8 +11,6 @@ use worlds::CameraSensor;
 use crate::SimError;
 use crate::physics::{Physics, PlanarState, to_na, to_na_quat, to_rapier};
 
-/// Nanoseconds per second.
-const NS_PER_S: f64 = 1e9;
 /// Ranges below this are degenerate: the tag is on the lens and has no direction (m).
 const MIN_RANGE_M: f64 = 1e-6;
 
@@ -192,8 +190,9 @@ impl Camera {
         }
         // Rates are positive and finite, so the periods are positive; a rate above 1 GHz rounds
         // to a zero period, which the simulator's step-rate check already excludes.
-        let period_min_ns = ((NS_PER_S / config.rate_max_hz).round() as i64).max(1);
-        let period_max_ns = ((NS_PER_S / config.rate_min_hz).round() as i64).max(period_min_ns);
+        let period_min_ns = ((robots::NS_PER_S as f64 / config.rate_max_hz).round() as i64).max(1);
+        let period_max_ns =
+            ((robots::NS_PER_S as f64 / config.rate_min_hz).round() as i64).max(period_min_ns);
         let half_fov_rad = 0.5 * config.fov_deg.to_radians();
         Ok(Self {
             robot_id,

@@ -1,7 +1,7 @@
 //! The simulated laser range finder: a planar fan of Rapier rays at the scanner's mount height,
 //! with Gaussian range noise, and the walls as 2D segments for the scan matcher's map (Sec. 4.2).
 
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::PI;
 
 use nalgebra::Vector3;
 use rand::{Rng, RngExt};
@@ -343,8 +343,8 @@ impl Lrf {
 enum Target<'a> {
     /// An upright cylinder crossing the scan plane (a robot chassis): its circle in the plane,
     /// centre relative to the sensor (m) and radius (m). Parry casts rays on cylinders with GJK,
-    /// about 1 us each; a horizontal ray on an upright cylinder is a ray-circle problem, solved
-    /// here in closed form (same result to float precision, see the equivalence test).
+    /// an iterative method; a horizontal ray on an upright cylinder is a ray-circle problem,
+    /// solved here in closed form (same result to float precision, see the equivalence test).
     Circle {
         /// Centre minus sensor position, x (m).
         dx: f64,
@@ -413,12 +413,6 @@ enum Fan {
     Spans([Option<(usize, usize)>; 2]),
 }
 
-/// `a` wrapped into (-pi, pi].
-fn wrap_pi(a: f64) -> f64 {
-    let w = a.rem_euclid(TAU);
-    if w > PI { w - TAU } else { w }
-}
-
 /// The wall boxes of `world` seen from above, as the scan matcher's map: the four faces of each
 /// wall, built with exactly the box that `Physics::add_wall` puts in Rapier (centred on the
 /// segment, extended by half the thickness past each end, `thickness_m` wide).
@@ -428,4 +422,9 @@ pub fn wall_faces(world: &World) -> Vec<Segment> {
         .iter()
         .flat_map(|wall| wall.faces())
         .collect()
+}
+
+fn wrap_pi(a: f64) -> f64 {
+    let w = a.rem_euclid(std::f64::consts::TAU);
+    if w > PI { w - std::f64::consts::TAU } else { w }
 }

@@ -3,7 +3,7 @@
 //! with serde, rejects unknown keys, checks every value and reports the first problem as one
 //! [`WorldError`] line `FILE:LINE:COLUMN: FIELD.PATH: MESSAGE` (paths: see [`FieldPath`]).
 //!
-//! The shipped worlds are the `*.toml` files next to this crate's `Cargo.toml`.
+//! The shipped worlds are the `*.toml` files of `worlds/`, the directory above this crate's.
 
 mod check;
 mod document;
@@ -35,7 +35,7 @@ pub use formation_control::{DEFAULT_FORMATION_RATE_HZ, FormationControl};
 pub use localization::{Estimator, Localization, MAX_SIGMA_R, MRL_POSE_HISTORY_LEN};
 pub use overrides::Override;
 pub use path::{MAX_ANGLE_RAD, MAX_EXTENT_M, MAX_PATH_SPEED_MPS, MAX_YAW_RATE_RAD_S, MIN_PATH_SIZE_M};
-pub use quadrotor::{Feedback, GRAVITY_M_S2, Pose3, QuadrotorSpec};
+pub use quadrotor::{Feedback, Pose3, QuadrotorSpec};
 pub use recording::Recording;
 pub use robot::{Chassis, PATH_START_TOLERANCE_M, PathFrame, Pose2, RobotSpec, THESIS_ROBOT_SPEED_MPS};
 pub use sensors::{CameraSensor, EncoderSensor, LrfSensor, MAX_LRF_BEAMS, Sensors};
@@ -49,10 +49,14 @@ pub use walls::{
 pub use wheel_contact::{DEFAULT_CORRELATION_LENGTH_M, DEFAULT_RADIUS_SIGMA, MAX_RADIUS_SIGMA, WheelContact};
 pub use world::{MAX_ROBOTS, MAX_WALLS, PATH_CHECK_STEP_S, PHYSICS_STEPS_S, World, WorldSettings};
 
-/// Directory of the shipped world files (this crate's directory, absolute, fixed at build time).
-pub const WORLDS_DIR: &str = env!("CARGO_MANIFEST_DIR");
+/// Directory of the shipped world files (`worlds/`, the parent of this crate's directory,
+/// absolute, fixed at build time).
+pub fn worlds_dir() -> &'static std::path::Path {
+    let format_crate = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    format_crate.parent().unwrap_or(format_crate)
+}
 
-/// File names of the shipped worlds, in [`WORLDS_DIR`].
+/// File names of the shipped worlds, in [`worlds_dir`].
 pub const SHIPPED_WORLDS: [&str; 11] = [
     "straight_drive.toml",
     "slip_patch.toml",
@@ -69,7 +73,7 @@ pub const SHIPPED_WORLDS: [&str; 11] = [
 
 /// Full path of a shipped world file, e.g. `shipped_world_path("hover.toml")`.
 pub fn shipped_world_path(file_name: &str) -> std::path::PathBuf {
-    std::path::Path::new(WORLDS_DIR).join(file_name)
+    worlds_dir().join(file_name)
 }
 
 /// The types most users need.

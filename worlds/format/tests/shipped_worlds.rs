@@ -3,12 +3,12 @@
 
 mod common;
 
-use common::{SHIPPED, crate_path};
+use common::SHIPPED;
 use robots::PathSpec;
 use worlds::{Estimator, Feedback, World};
 
 fn load(name: &str) -> World {
-    World::from_file(crate_path(name)).unwrap_or_else(|e| panic!("{e}"))
+    World::from_file(worlds::shipped_world_path(name)).unwrap_or_else(|e| panic!("{e}"))
 }
 
 #[test]
@@ -22,7 +22,7 @@ fn every_shipped_world_parses_and_validates() {
 #[test]
 fn every_shipped_world_starts_with_a_header_comment() {
     for name in SHIPPED {
-        let text = std::fs::read_to_string(crate_path(name)).unwrap();
+        let text = std::fs::read_to_string(worlds::shipped_world_path(name)).unwrap();
         assert!(text.starts_with("# "), "{name} has no header comment");
         assert!(
             text.contains("thesis"),
@@ -232,7 +232,7 @@ fn experiment_worlds_share_the_thesis_localisation_and_camera_settings() {
         } else {
             // Sec. 9.1 and 9.2 give no sigma_R, and rt_square_lrf is beyond the thesis: the
             // world chooses it by NEES consistency and says so next to the value.
-            let text = std::fs::read_to_string(crate_path(name)).unwrap();
+            let text = std::fs::read_to_string(worlds::shipped_world_path(name)).unwrap();
             assert!(
                 l.sigma_r > 0.0 && l.sigma_r < 0.05 && text.contains("mean NEES"),
                 "{name}: sigma_r {} without its NEES-consistency note",

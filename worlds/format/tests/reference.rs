@@ -13,7 +13,7 @@ use std::collections::BTreeSet;
 use toml::{Table, Value};
 use worlds::{World, WorldError};
 
-const README: &str = include_str!("../README.md");
+const README: &str = include_str!("../../README.md");
 
 /// The key probed into every section.
 const PROBE: &str = "zz_unknown";

@@ -2,9 +2,7 @@
 //! field before any run starts.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::path::Path;
-
-use worlds::{Bound, DEFAULT_CONFIDENCE, Expectation, Operand, Sweep, SweepValue, WORLDS_DIR};
+use worlds::{Bound, DEFAULT_CONFIDENCE, Expectation, Operand, Sweep, SweepValue, worlds_dir};
 
 const GOOD: &str = r#"[sweep]
 name = "t"
@@ -50,7 +48,7 @@ confidence = 0.9
 }
 
 fn load(text: &str) -> Result<Sweep, String> {
-    Sweep::from_str(text, "s.toml", Path::new(WORLDS_DIR)).map_err(|e| e.to_string())
+    Sweep::from_str(text, "s.toml", worlds_dir()).map_err(|e| e.to_string())
 }
 
 fn refused(text: &str) -> String {
@@ -89,7 +87,7 @@ fn a_good_sweep_has_its_grid_in_row_major_order() {
 
 #[test]
 fn the_shipped_sweeps_load() {
-    let dir = Path::new(WORLDS_DIR).join("sweeps");
+    let dir = worlds_dir().join("sweeps");
     let mut n = 0;
     for entry in std::fs::read_dir(&dir).expect("worlds/sweeps") {
         let path = entry.expect("entry").path();
@@ -290,7 +288,7 @@ fn unknown_keys_and_bad_syntax_are_refused_with_their_place() {
 
 #[test]
 fn the_reference_documents_every_sweep_key() {
-    let readme = include_str!("../README.md");
+    let readme = include_str!("../../README.md");
     let start = readme.find("## Sweep files").expect("README has a sweep section");
     let section = &readme[start..];
     let section = &section[..section[3..].find("\n## ").map_or(section.len(), |i| i + 3)];

@@ -7,9 +7,6 @@ use serde::Deserialize;
 use crate::check::{self, Check};
 use crate::field_path::FieldPath;
 
-/// Standard gravity [m/s^2], the `robots` crate's (its thrust-to-weight check uses it).
-pub const GRAVITY_M_S2: f64 = robots::quadrotor::GRAVITY_MPS2;
-
 /// A pose in 3D with yaw only (the quadrotor starts level), TOML
 /// `{ x_m = 0.0, y_m = 0.0, z_m = 0.0, yaw_rad = 0.0 }`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]

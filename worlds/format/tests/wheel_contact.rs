@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{SHIPPED, crate_path, line_of};
+use common::{SHIPPED, line_of};
 use worlds::{DEFAULT_CORRELATION_LENGTH_M, DEFAULT_RADIUS_SIGMA, World, WorldError};
 
 const BASE: &str = r#"[world]
@@ -52,7 +52,7 @@ fn enabled_alone_takes_the_calibrated_defaults() {
 #[test]
 fn only_the_chapter_10_real_robot_worlds_turn_it_on() {
     for file in SHIPPED {
-        let world = World::from_file(crate_path(file)).unwrap();
+        let world = World::from_file(worlds::shipped_world_path(file)).unwrap();
         let on = file.starts_with("rt_");
         for robot in &world.robots {
             assert_eq!(

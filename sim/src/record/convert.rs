@@ -1,0 +1,402 @@
+//! The simulation's types to `recordings` frames and back: beliefs, step outputs, node inputs,
+//! the ground truth.
+
+use localization::LocalizationError;
+use localization::estimator::{Estimate, InitialState, UpdateReport, mahalanobis2};
+use localization::triad::Triad;
+use nalgebra::{Matrix3, Vector3};
+use recordings::{
+    self as rec, Belief, EstimatorState, FixFailureCounts, FixInput, Mat3, MeasurementUsed, MrlInputRecord,
+    MrlStepFrame, Pose3, RangeInput, RunHeader, TriadChoice, TruthFrame, UpdateReportRecord,
+};
+
+use crate::Simulation;
+use crate::metrics::Fnv1a;
+use crate::mrl::{
+    EstimatorKind, EstimatorOutput, FixFailures, FixOutput, MrlInput, MrlStepOutput, RangeUsed, TriadSource,
+    UpdateOutcome,
+};
+use robots::units::s_from_ns;
+
+pub(super) fn vec3(v: &Vector3<f64>) -> rec::Vec3 {
+    [v.x, v.y, v.z]
+}
+
+pub(super) fn mat3(m: &Matrix3<f64>) -> Mat3 {
+    [
+        [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
+        [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
+        [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
+    ]
+}
+
+pub(super) fn na_vec3(v: &rec::Vec3) -> Vector3<f64> {
+    Vector3::new(v[0], v[1], v[2])
+}
+
+pub(super) fn na_mat3(m: &Mat3) -> Matrix3<f64> {
+    Matrix3::new(
+        m[0][0], m[0][1], m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2],
+    )
+}
+
+pub(super) fn belief(e: &Estimate) -> Belief {
+    Belief {
+        position_m: vec3(&e.position),
+        velocity_mps: vec3(&e.velocity),
+        position_cov_m2: mat3(&e.position_cov),
+        velocity_cov_m2ps2: mat3(&e.velocity_cov),
+    }
+}
+
+pub(super) fn initial_belief(s: &InitialState) -> Belief {
+    Belief {
+        position_m: vec3(&s.position),
+        velocity_mps: vec3(&s.velocity),
+        position_cov_m2: mat3(&s.position_cov),
+        velocity_cov_m2ps2: mat3(&s.velocity_cov),
+    }
+}
+
+pub(super) fn estimator_kind(name: &str) -> Option<EstimatorKind> {
+    [EstimatorKind::Ekf, EstimatorKind::Pf, EstimatorKind::RangeEkf]
+        .into_iter()
+        .find(|k| k.name() == name)
+}
+
+/// The fingerprint of every estimator's belief after a step, as documented on
+/// [`MrlInputsFrame::beliefs_fnv1a`]: FNV-1a (64 bit) over 64-bit words, for each estimator
+/// the word 1 and the bits of position, velocity, position covariance and velocity covariance
+/// (row-major), or the word 0 without a belief.
+pub fn beliefs_fnv1a(out: &MrlStepOutput) -> u64 {
+    let mut h = Fnv1a::new();
+    for e in &out.estimators {
+        match &e.estimate {
+            None => h.word(0),
+            Some(est) => {
+                h.word(1);
+                h.values(
+                    est.position
+                        .iter()
+                        .chain(est.velocity.iter())
+                        .copied()
+                        .chain(row_major(&est.position_cov))
+                        .chain(row_major(&est.velocity_cov)),
+                );
+            }
+        }
+    }
+    h.finish()
+}
+
+/// The entries of a 3x3 matrix row by row.
+pub(super) fn row_major(m: &Matrix3<f64>) -> impl Iterator<Item = f64> + '_ {
+    (0..3).flat_map(move |r| (0..3).map(move |c| m[(r, c)]))
+}
+
+/// The ground truth of `sim` now, with the quadrotor's setpoint (identity pose and no setpoint
+/// when the world has no quadrotor).
+pub fn truth_frame(sim: &Simulation) -> TruthFrame {
+    let truth = sim.truth();
+    let (uav, velocity) = match &truth.quadrotor {
+        Some(q) => {
+            let c = q.world_from_body.coords;
+            (
+                Pose3 {
+                    position_m: vec3(&q.position_m),
+                    orientation_xyzw: [c.x, c.y, c.z, c.w],
+                },
+                vec3(&q.velocity_mps),
+            )
+        }
+        None => (Pose3::IDENTITY, [0.0; 3]),
+    };
+    TruthFrame {
+        t_ns: truth.t_ns,
+        robots: truth
+            .robots
+            .iter()
+            .map(|r| rec::Pose2 {
+                x_m: r.position_m.x,
+                y_m: r.position_m.y,
+                yaw_rad: r.yaw_rad,
+            })
+            .collect(),
+        uav,
+        uav_velocity_mps: velocity,
+        uav_setpoint_m: sim
+            .quadrotor
+            .as_ref()
+            .filter(|_| truth.quadrotor.is_some())
+            .map(|q| vec3(&q.setpoint.position_m)),
+    }
+}
+
+pub(super) fn outcome_record(u: &UpdateOutcome) -> rec::UpdateOutcome {
+    match u {
+        UpdateOutcome::Accepted(r) => rec::UpdateOutcome::Accepted(UpdateReportRecord {
+            nis: r.nis,
+            dof: r.dof as u32,
+            accepted: r.accepted as u32,
+            rejected: r.rejected as u32,
+            ess: r.ess,
+            recovered: r.recovered,
+        }),
+        UpdateOutcome::Gated { nis, threshold } => rec::UpdateOutcome::Gated {
+            nis: *nis,
+            threshold: *threshold,
+        },
+        UpdateOutcome::Failed(e) => rec::UpdateOutcome::Failed { error: e.to_string() },
+    }
+}
+
+pub(super) fn counts_record(f: &FixFailures) -> FixFailureCounts {
+    let c = |v: u64| u32::try_from(v).unwrap_or(u32::MAX);
+    FixFailureCounts {
+        collinear: c(f.collinear),
+        no_intersection: c(f.no_intersection),
+        no_real_height: c(f.no_real_height),
+        other: c(f.other),
+    }
+}
+
+/// The step record of one MRL step output: `ids` are the robots' ids in node order (robot
+/// index `i` has id `ids[i]`); `truth` the true quadrotor position for the NEES.
+pub fn step_frame(
+    out: &MrlStepOutput,
+    step: u64,
+    header: &RunHeader,
+    ids: &[u32],
+    truth: Option<&Vector3<f64>>,
+) -> MrlStepFrame {
+    let id = |robot: usize| ids.get(robot.wrapping_sub(1)).copied().unwrap_or(robot as u32);
+    let initialising = out.fix.is_some_and(|f| f.initialisation);
+    let reset = out.initial.as_ref().map(initial_belief);
+    let estimators = header
+        .estimators
+        .iter()
+        .zip(&out.estimators)
+        .map(|(name, e)| {
+            let (measurement, update) = match (&e.fix_update, &e.range_update) {
+                (Some(u), _) => (MeasurementUsed::Fix, Some(u)),
+                (None, Some(u)) => (MeasurementUsed::Ranges, Some(u)),
+                (None, None) => (MeasurementUsed::None, None),
+            };
+            EstimatorState {
+                name: name.clone(),
+                reset,
+                predicted: out.initialised && !initialising,
+                measurement,
+                outcome: update.map_or(rec::UpdateOutcome::NotUpdated, outcome_record),
+                belief: e.estimate.as_ref().map(belief),
+                nees: e
+                    .estimate
+                    .as_ref()
+                    .zip(truth)
+                    .and_then(|(est, x)| mahalanobis2(&(est.position - x), &est.position_cov).ok())
+                    .filter(|v| v.is_finite()),
+            }
+        })
+        .collect();
+    MrlStepFrame {
+        t_ns: out.t_ns,
+        step,
+        dt_s: out.dt_s,
+        u_t_mps: vec3(&out.u_t),
+        triad: out.triad.map(|t| TriadChoice {
+            robots: t.robots.map(id),
+            number: t.number as u32,
+        }),
+        fix: out.fix.map(|f| FixInput {
+            z_m: vec3(&f.position),
+            q_t_m2: mat3(&f.covariance),
+        }),
+        ranges: out
+            .ranges
+            .iter()
+            .map(|r| RangeInput {
+                robot_id: id(r.robot),
+                station_m: vec3(&r.station),
+                station_cov_m2: mat3(&r.station_cov),
+                range_m: r.range_used_m,
+                range_var_m2: r.sigma_m * r.sigma_m,
+                fresh: r.fresh,
+                measured_t_ns: r.t_ns,
+            })
+            .collect(),
+        fix_failures: counts_record(&out.fix_failures),
+        estimators,
+    }
+}
+
+pub(super) fn recorded_failure() -> LocalizationError {
+    LocalizationError::InvalidParameter {
+        name: "recorded update",
+        value: f64::NAN,
+        reason: "failed in the recorded run (its message is in the recording)",
+    }
+}
+
+pub(super) fn outcome_from_record(u: &rec::UpdateOutcome) -> Option<UpdateOutcome> {
+    match u {
+        rec::UpdateOutcome::NotUpdated => None,
+        rec::UpdateOutcome::Accepted(r) => Some(UpdateOutcome::Accepted(UpdateReport {
+            nis: r.nis,
+            dof: r.dof as usize,
+            accepted: r.accepted as usize,
+            rejected: r.rejected as usize,
+            ess: r.ess,
+            recovered: r.recovered,
+        })),
+        rec::UpdateOutcome::Gated { nis, threshold } => Some(UpdateOutcome::Gated {
+            nis: *nis,
+            threshold: *threshold,
+        }),
+        rec::UpdateOutcome::Failed { .. } => Some(UpdateOutcome::Failed(recorded_failure())),
+    }
+}
+
+/// The MRL step output a step record stands for, as far as the metrics need it (beliefs,
+/// updates, the initial state, triad, fix, failure counts, ranges with their stations). Not
+/// recorded, left at zero: the fix's range ages, the ranges' displacements and `in_fix`, the
+/// error of a failed update (replaced by a generic one).
+pub fn step_output(frame: &MrlStepFrame, header: &RunHeader) -> MrlStepOutput {
+    let node_robot = |id: u32| {
+        header
+            .robots
+            .iter()
+            .position(|r| r.id == id)
+            .map_or(id as usize, |i| i + 1)
+    };
+    let triad = frame.triad.map(|t| {
+        let mut robots = t.robots.map(node_robot);
+        robots.sort_unstable();
+        Triad {
+            robots,
+            number: t.number as usize,
+        }
+    });
+    let initial = frame
+        .estimators
+        .iter()
+        .find_map(|e| e.reset)
+        .map(|b| InitialState {
+            position: na_vec3(&b.position_m),
+            velocity: na_vec3(&b.velocity_mps),
+            position_cov: na_mat3(&b.position_cov_m2),
+            velocity_cov: na_mat3(&b.velocity_cov_m2ps2),
+        });
+    let initialising = initial.is_some() && frame.estimators.iter().all(|e| !e.predicted);
+    let estimators: Vec<EstimatorOutput> = frame
+        .estimators
+        .iter()
+        .map(|e| {
+            let update = outcome_from_record(&e.outcome);
+            EstimatorOutput {
+                kind: estimator_kind(&e.name).unwrap_or(EstimatorKind::Ekf),
+                estimate: e.belief.map(|b| Estimate {
+                    position: na_vec3(&b.position_m),
+                    velocity: na_vec3(&b.velocity_mps),
+                    position_cov: na_mat3(&b.position_cov_m2),
+                    velocity_cov: na_mat3(&b.velocity_cov_m2ps2),
+                }),
+                fix_update: if e.measurement == MeasurementUsed::Fix {
+                    update.clone()
+                } else {
+                    None
+                },
+                range_update: if e.measurement == MeasurementUsed::Ranges {
+                    update
+                } else {
+                    None
+                },
+            }
+        })
+        .collect();
+    let f = &frame.fix_failures;
+    MrlStepOutput {
+        t_ns: frame.t_ns,
+        dt_s: frame.dt_s,
+        u_t: na_vec3(&frame.u_t_mps),
+        initialised: estimators.iter().any(|e| e.estimate.is_some()),
+        initial,
+        triad,
+        triad_source: triad.map(|_| {
+            if initialising {
+                TriadSource::Initialisation
+            } else {
+                TriadSource::Policy
+            }
+        }),
+        fix: frame.fix.map(|x| FixOutput {
+            triad: triad.unwrap_or(Triad {
+                robots: [1, 2, 3],
+                number: 1,
+            }),
+            position: na_vec3(&x.z_m),
+            covariance: na_mat3(&x.q_t_m2),
+            mean_range_age_s: 0.0,
+            max_range_age_s: 0.0,
+            initialisation: initialising,
+        }),
+        fix_failures: FixFailures {
+            collinear: u64::from(f.collinear),
+            no_intersection: u64::from(f.no_intersection),
+            no_real_height: u64::from(f.no_real_height),
+            other: u64::from(f.other),
+        },
+        fix_error: None,
+        ranges: frame
+            .ranges
+            .iter()
+            .map(|r| RangeUsed {
+                robot: node_robot(r.robot_id),
+                t_ns: r.measured_t_ns,
+                age_s: s_from_ns(frame.t_ns - r.measured_t_ns),
+                range_m: r.range_m,
+                // sqrt(fl(s * s)) == s for every double without over- or underflow.
+                sigma_m: r.range_var_m2.sqrt(),
+                range_used_m: r.range_m,
+                displacement_m: Vector3::zeros(),
+                station: na_vec3(&r.station_m),
+                station_cov: na_mat3(&r.station_cov_m2),
+                fresh: r.fresh,
+                in_fix: false,
+            })
+            .collect(),
+        estimators,
+        active: header
+            .estimators
+            .iter()
+            .position(|n| *n == header.active_estimator)
+            .unwrap_or(0),
+    }
+}
+
+/// The MRL input of a recorded input (robot indices as the node counts them).
+pub fn node_input(input: &MrlInputRecord) -> MrlInput {
+    match *input {
+        MrlInputRecord::Pose {
+            robot_index,
+            t_ns,
+            station_m,
+            station_cov_m2,
+        } => MrlInput::RobotPose {
+            robot_index: robot_index as usize,
+            t_ns,
+            position: na_vec3(&station_m),
+            covariance: na_mat3(&station_cov_m2),
+        },
+        MrlInputRecord::Range {
+            robot_index,
+            t_ns,
+            range_m,
+            sigma_m,
+        } => MrlInput::Range {
+            robot_index: robot_index as usize,
+            t_ns,
+            range_m,
+            sigma_m,
+        },
+    }
+}

@@ -3,9 +3,12 @@
 //! (Ruiz Brito, 2017): Cayley-Menger trilateration (Ch. 3), error propagation
 //! (Ch. 6), the EKF, particle filter and a range-level EKF (Ch. 5), solvability
 //! maps (Ch. 7), triad selection and formation control (Ch. 8) and the
-//! initialisation of a formation from its side lengths (Ch. 10.1).
+//! initialisation of a formation from its side lengths (Ch. 10.1); the MRL node
+//! that runs the estimators side by side on robot poses and camera ranges
+//! ([`mrl`]) and the run metrics against the truth ([`metrics`]).
 //!
-//! Pure math: no physics, no I/O. Every random draw comes from an RNG passed in.
+//! Plain code: no physics engine, no world files, no I/O. Every random draw comes
+//! from an RNG or a seed passed in.
 
 pub mod cayley_menger;
 pub mod ekf;
@@ -14,6 +17,8 @@ pub mod estimator;
 pub mod formation;
 pub mod init;
 pub mod jacobian;
+pub mod metrics;
+pub mod mrl;
 pub mod particle_filter;
 pub mod propagation;
 pub mod range_ekf;

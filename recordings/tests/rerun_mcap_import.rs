@@ -100,7 +100,21 @@ fn the_mcap_blueprint_matches_what_the_importer_makes_of_the_mcap() {
     let bytes = mcap_bytes(&frames(2.0), &McapConfig::default());
     let mut timelines = std::collections::BTreeSet::new();
     let mut components: BTreeMap<String, std::collections::BTreeSet<String>> = BTreeMap::new();
-    for chunk in imported_chunks(&bytes) {
+    // The Foxglove lenses, as the viewer applies them to the imported chunks.
+    let lenses = re_lenses::semantic::foxglove::all(rerun::time::TimeType::TimestampNs)
+        .unwrap()
+        .into_iter()
+        .fold(
+            re_lenses::Lenses::new(re_lenses::OutputMode::ForwardUnmatched),
+            |l, lens| l.add_lens(lens),
+        );
+    let runtime = re_lenses::default_runtime();
+    let chunks: Vec<rerun::log::Chunk> = imported_chunks(&bytes)
+        .iter()
+        .flat_map(|c| lenses.apply(c, &runtime).collect::<Vec<_>>())
+        .map(|c| c.unwrap())
+        .collect();
+    for chunk in chunks {
         timelines.extend(chunk.timelines().keys().map(|t| t.to_string()));
         components
             .entry(chunk.entity_path().to_string())

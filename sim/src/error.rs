@@ -21,5 +21,5 @@ pub enum SimError {
     World(String),
     /// The localisation math failed in a way that is not a per-step event.
     #[error("localization: {0}")]
-    Localization(localization::LocalizationError),
+    Localization(#[from] localization::LocalizationError),
 }

@@ -2,13 +2,16 @@
 //!
 //! [`Simulation`] builds a Rapier world from a [`worlds::World`] and steps it at
 //! the world's fixed physics step, running the slower loops (robot control,
-//! sensors, estimators) from a multi-rate [`scheduler`].
+//! sensors, the MRL node of [`localization::mrl`]) from a multi-rate [`scheduler`].
+//! This crate is the plant and the wiring; the estimation math, the node and the
+//! run metrics are `localization`'s, the robot models `robots`', the file formats
+//! `worlds`' and `recordings`'.
 
 pub mod calibration;
 pub mod cli;
 pub mod error;
 pub mod figures;
-pub mod metrics;
+pub use localization::metrics;
 pub mod mrl;
 pub mod omni;
 pub mod perception;

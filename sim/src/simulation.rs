@@ -11,7 +11,7 @@ use worlds::{Feedback, World};
 
 use crate::SimError;
 use crate::metrics::{MetricsConfig, PlainSummary, RunInfo, RunMetrics, Summary};
-use crate::mrl::{MrlConfig, MrlNode};
+use crate::mrl::{FromWorld, MrlConfig, MrlNode};
 use crate::perception::Perception;
 use crate::physics::{BodyState, Physics, PlanarState};
 use crate::quadrotor::{NavigationInput, QuadrotorRig};

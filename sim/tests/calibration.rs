@@ -57,7 +57,7 @@ fn mrl_calibrate_prints_the_factors_and_check_rejects_bad_worlds() {
         ("out_of_range.toml", "robot[2].geometry.wheel_radius_m"),
         ("triangle.toml", "formation.l23_m"),
     ] {
-        let path = shipped_world_path("tests/bad").join(file);
+        let path = shipped_world_path("format/tests/bad").join(file);
         let good = shipped_world_path("hover.toml");
         let out = std::process::Command::new(mrl)
             .args(["check", &good.to_string_lossy(), &path.to_string_lossy()])
@@ -80,7 +80,7 @@ fn mrl_calibrate_prints_the_factors_and_check_rejects_bad_worlds() {
 #[test]
 fn check_reports_every_bad_world_not_only_the_first() {
     let mrl = env!("CARGO_BIN_EXE_mrl");
-    let bad = shipped_world_path("tests/bad");
+    let bad = shipped_world_path("format/tests/bad");
     let (a, b) = (bad.join("unknown_field.toml"), bad.join("triangle.toml"));
     let good = shipped_world_path("hover.toml");
     let out = std::process::Command::new(mrl)

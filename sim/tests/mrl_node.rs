@@ -13,8 +13,8 @@ use rand::RngExt;
 use rand_distr::{Distribution, Normal};
 use sim::metrics::{ErrorStats, MetricsConfig, PositionCrlb, RunInfo, RunMetrics};
 use sim::mrl::{
-    EstimatorKind, FixFailureKind, MrlConfig, MrlInput, MrlNode, MrlStats, MrlStepOutput, StationTiming,
-    UpdateOutcome,
+    EstimatorKind, FixFailureKind, FromWorld, MrlConfig, MrlInput, MrlNode, MrlStats, MrlStepOutput,
+    StationTiming, UpdateOutcome,
 };
 use sim::rng::{SimRng, stream};
 

@@ -298,7 +298,7 @@ fn replay_steps(
     metrics: &mut RecordedMetrics<'_>,
     mut check: impl FnMut(SolvabilityCheck),
 ) -> Result<(usize, Option<i64>), ReplayError> {
-    let mut node = MrlNode::new(config.clone()).map_err(ReplayError::Config)?;
+    let mut node = MrlNode::new(config.clone()).map_err(|e| ReplayError::Config(e.into()))?;
     let mut differing = 0usize;
     let mut first_difference_ns: Option<i64> = None;
     for frame in &recording.mrl_inputs {
@@ -307,7 +307,7 @@ fn replay_steps(
                 .map_err(|error| ReplayError::Node {
                     step: frame.step,
                     t_ns: frame.t_ns,
-                    error,
+                    error: error.into(),
                 })?;
         }
         let u_t = nalgebra::Vector3::from(frame.u_t_mps);

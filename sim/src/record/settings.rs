@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 use worlds::{Override, World};
 
 use crate::Simulation;
-use crate::mrl::MrlConfig;
+use crate::mrl::{FromWorld, MrlConfig};
 
 use super::*;
 

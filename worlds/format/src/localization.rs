@@ -21,34 +21,13 @@ use serde::de::{self, DeserializeSeed, Deserializer, MapAccess, Visitor};
 use crate::check::{self, Check};
 use crate::field_path::FieldPath;
 
-/// Robot poses the simulator's MRL node keeps per robot (`sim`'s `MrlConfig::pose_history_len`,
-/// default `DEFAULT_POSE_HISTORY_LEN`): `range_window_s` may span at most
-/// `MRL_POSE_HISTORY_LEN - 1` robot-loop periods (0.63 s at 100 Hz).
-pub const MRL_POSE_HISTORY_LEN: usize = 64;
+/// Robot poses the MRL node keeps per robot (`localization::mrl::DEFAULT_POSE_HISTORY_LEN`):
+/// `range_window_s` may span at most `MRL_POSE_HISTORY_LEN - 1` robot-loop periods.
+pub use ::localization::mrl::DEFAULT_POSE_HISTORY_LEN as MRL_POSE_HISTORY_LEN;
 
-/// One MRL estimator.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Estimator {
-    /// `"ekf"`: EKF on trilaterated positions, Alg. 3.
-    Ekf,
-    /// `"pf"`: particle filter on trilaterated positions, Alg. 4.
-    Pf,
-    /// `"range_ekf"`: EKF updated directly with the ranges (not in the thesis; it handles
-    /// the asynchronous 5-7 Hz cameras without waiting for a full triad).
-    RangeEkf,
-}
-
-impl Estimator {
-    /// The name used in world files.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Self::Ekf => "ekf",
-            Self::Pf => "pf",
-            Self::RangeEkf => "range_ekf",
-        }
-    }
-}
+/// One MRL estimator as world files name it (`"ekf"`, `"pf"`, `"range_ekf"`): the node's own
+/// [`localization::mrl::EstimatorKind`].
+pub use ::localization::mrl::EstimatorKind as Estimator;
 
 /// Largest `sigma_r` accepted (m per 10 ms step).
 pub const MAX_SIGMA_R: f64 = 100.0;

@@ -299,7 +299,7 @@ fn walls_thinner_than_a_millimetre_are_refused_where_a_scan_matcher_runs() {
 #[test]
 fn a_scan_recording_rate_above_the_lrf_rate_records_every_scan_and_is_valid() {
     // The recorder writes each fresh scan once at most every 1 / scan_rate_hz; a faster rate
-    // than the LRF's simply records them all (sim/src/record.rs), so it is not refused.
+    // than the LRF's simply records them all (sim/src/record/), so it is not refused.
     let text = format!("{BASE}\n[sensors.lrf]\nrate_hz = 10.0\n\n[recording]\nscan_rate_hz = 50.0\n");
     let w = accepted(&text);
     assert!(w.recording.scan_rate_hz > w.sensors.lrf.rate_hz);

@@ -1,11 +1,11 @@
 //! The triad scores of one MRL step (DOP, SEP, solvability), restricted to the
 //! robots that have a valid camera range at that step.
 
-use localization::propagation::{StationCovariances, dop, sep_det, trilaterate_with_covariance};
-use localization::solvability::{TriadUncertainty, solvability_exact};
-use localization::triad::{Triad, TriadScorer};
-use localization::trilateration::TrilaterationConfig;
-use localization::{LocalizationError, Result};
+use crate::propagation::{StationCovariances, dop, sep_det, trilaterate_with_covariance};
+use crate::solvability::{TriadUncertainty, solvability_exact};
+use crate::triad::{Triad, TriadScorer};
+use crate::trilateration::TrilaterationConfig;
+use crate::{LocalizationError, Result};
 use nalgebra::{Matrix3, Vector3};
 
 /// [`TriadScorer`] over the stations of one step: a triad with a robot that

@@ -2,9 +2,9 @@
 //! the ranges with their station poses, and every estimator's belief and
 //! update report. Enough for a recording to replay the filters offline.
 
-use localization::LocalizationError;
-use localization::estimator::{Estimate, InitialState, UpdateReport};
-use localization::triad::Triad;
+use crate::LocalizationError;
+use crate::estimator::{Estimate, InitialState, UpdateReport};
+use crate::triad::Triad;
 use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;
 

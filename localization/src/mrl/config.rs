@@ -1,18 +1,15 @@
-//! Configuration of the MRL node, and its one conversion from the world file's
-//! `[localization]` table.
+//! Configuration of the MRL node (the simulator builds it from the world file's
+//! `[localization]` table: `sim::mrl::FromWorld`).
 
-use localization::LocalizationError;
-use localization::estimator::{GateConfig, InitialState, VelocityModel};
-use localization::particle_filter::Refill;
-use localization::triad::TriadPolicy;
-use localization::trilateration::TrilaterationConfig;
-use serde::Serialize;
+use crate::LocalizationError;
+use crate::estimator::{GateConfig, InitialState, VelocityModel};
+use crate::particle_filter::Refill;
+use crate::triad::TriadPolicy;
+use crate::trilateration::TrilaterationConfig;
+use serde::{Deserialize, Serialize};
 
-use crate::SimError;
-use crate::rng::{ids, stream_seed};
-
-/// One MRL position estimator.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+/// One MRL position estimator (world files name it `"ekf"`, `"pf"` or `"range_ekf"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum EstimatorKind {
     /// The EKF on trilateration fixes (Alg. 3).
@@ -95,8 +92,9 @@ pub struct MrlConfig {
     pub compensate_motion: bool,
 }
 
-/// Default poses kept per robot.
-pub const DEFAULT_POSE_HISTORY_LEN: usize = worlds::MRL_POSE_HISTORY_LEN;
+/// Default poses kept per robot: `range_window_s` may span at most this less one robot-loop
+/// period (0.63 s at 100 Hz).
+pub const DEFAULT_POSE_HISTORY_LEN: usize = 64;
 
 impl MrlConfig {
     /// Thesis defaults for `n_robots` robots: all three estimators, the EKF
@@ -123,53 +121,12 @@ impl MrlConfig {
         }
     }
 
-    /// The node configuration of a world's `[localization]` table for
-    /// `n_robots` robots and the world `seed` (the PF seed is
-    /// `stream_seed(seed, PARTICLE_FILTER)`). The one place that knows the
-    /// world format.
-    ///
-    /// `sigma_r` fills all six `σ_R` components at the thesis' 100 Hz reference
-    /// step (Eq. 10.7), whatever `rate_hz` is (the model scales the position
-    /// noise with the step length). The triad policy is localization's own
-    /// type and is taken as it is.
-    pub fn from_world(loc: &worlds::Localization, n_robots: usize, seed: u64) -> Result<Self, SimError> {
-        let kind = |e: &worlds::Estimator| match e {
-            worlds::Estimator::Ekf => EstimatorKind::Ekf,
-            worlds::Estimator::Pf => EstimatorKind::Pf,
-            worlds::Estimator::RangeEkf => EstimatorKind::RangeEkf,
-        };
-        let config = Self {
-            estimators: loc.estimators.iter().map(kind).collect(),
-            active: kind(&loc.active),
-            rate_hz: loc.rate_hz,
-            particles: loc.particles as usize,
-            refill: loc.pf_refill,
-            process: VelocityModel {
-                sigma_r: [loc.sigma_r; 6],
-                ..VelocityModel::default()
-            },
-            gate: GateConfig {
-                probability: loc.gate_probability,
-            },
-            range_window_s: loc.range_window_s,
-            triad: loc.triad.clone(),
-            pf_seed: stream_seed(seed, ids::PARTICLE_FILTER),
-            ..Self::new(n_robots)
-        };
-        config.validate()?;
-        Ok(config)
-    }
-
     /// Checks what the node relies on: at least one robot, estimators listed
     /// once with the active one among them, finite positive rate and window.
     /// (The estimators and the triad selector check their own parameters.)
-    pub fn validate(&self) -> Result<(), SimError> {
+    pub fn validate(&self) -> Result<(), LocalizationError> {
         let invalid = |name: &'static str, value: f64, reason: &'static str| {
-            Err(SimError::Localization(LocalizationError::InvalidParameter {
-                name,
-                value,
-                reason,
-            }))
+            Err(LocalizationError::InvalidParameter { name, value, reason })
         };
         if self.n_robots == 0 {
             return invalid("n_robots", 0.0, "needs at least one robot");
@@ -198,9 +155,9 @@ impl MrlConfig {
                 "must be at least 2",
             );
         }
-        self.process.validate().map_err(SimError::Localization)?;
+        self.process.validate()?;
         if let Some(initial) = &self.initial {
-            initial.validate().map_err(SimError::Localization)?;
+            initial.validate()?;
         }
         Ok(())
     }
@@ -210,51 +167,6 @@ impl MrlConfig {
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn world_defaults_map_onto_the_node_config() {
-        let loc = worlds::Localization::default();
-        let c = MrlConfig::from_world(&loc, 3, 42).unwrap();
-        assert_eq!(
-            c.estimators,
-            vec![EstimatorKind::Ekf, EstimatorKind::Pf, EstimatorKind::RangeEkf]
-        );
-        assert_eq!(c.active, EstimatorKind::Ekf);
-        assert_eq!(c.particles, 1000);
-        assert_eq!(c.process.sigma_r, [0.05; 6]);
-        assert_eq!(c.gate.probability, loc.gate_probability);
-        assert_eq!(c.range_window_s, 0.2);
-        assert_eq!(c.triad, TriadPolicy::Nearest);
-        assert_eq!(c.pf_seed, stream_seed(42, ids::PARTICLE_FILTER));
-    }
-
-    #[test]
-    fn world_pf_refill_is_taken_as_it_is() {
-        assert_eq!(
-            MrlConfig::from_world(&worlds::Localization::default(), 3, 0)
-                .unwrap()
-                .refill,
-            Refill::OptimalProposal
-        );
-        let loc = worlds::Localization {
-            pf_refill: Refill::ThesisMean,
-            ..worlds::Localization::default()
-        };
-        assert_eq!(
-            MrlConfig::from_world(&loc, 3, 0).unwrap().refill,
-            Refill::ThesisMean
-        );
-    }
-
-    #[test]
-    fn world_triad_policy_is_taken_as_it_is() {
-        let loc = worlds::Localization {
-            triad: TriadPolicy::sec_9_1(),
-            ..worlds::Localization::default()
-        };
-        let c = MrlConfig::from_world(&loc, 5, 0).unwrap();
-        assert_eq!(c.triad, TriadPolicy::sec_9_1());
-    }
 
     #[test]
     fn rejects_an_active_estimator_that_does_not_run() {

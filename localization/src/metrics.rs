@@ -11,10 +11,10 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use localization::LocalizationError;
-use localization::estimator::{VelocityModel, mahalanobis2};
-use localization::solvability::{TriadUncertainty, solvability_exact};
-use localization::triad::TriadPolicy;
+use crate::LocalizationError;
+use crate::estimator::{VelocityModel, mahalanobis2};
+use crate::solvability::{TriadUncertainty, solvability_exact};
+use crate::triad::TriadPolicy;
 use nalgebra::{Matrix3, Vector2, Vector3};
 use serde::Serialize;
 
@@ -89,7 +89,7 @@ impl SolvabilityCheck {
 }
 
 /// FNV-1a (64 bit, offset basis `0xcbf29ce484222325`, prime `0x100000001b3`) over 64-bit
-/// words: the fingerprints of the recordings ([`crate::record::beliefs_fnv1a`],
+/// words: the fingerprints of the recordings (`sim::record::beliefs_fnv1a`,
 /// [`SolvabilityCheck::fingerprint`]).
 #[derive(Debug, Clone, Copy)]
 pub struct Fnv1a(u64);
@@ -1287,7 +1287,7 @@ pub struct Summary {
     /// Fixes computed.
     pub fixes: u64,
     /// The `--set KEY=VALUE` overrides the world was run with, in order (see
-    /// [`worlds::Override::as_arg`]); empty for the world as written.
+    /// `worlds::Override::as_arg`); empty for the world as written.
     pub overrides: Vec<String>,
 }
 

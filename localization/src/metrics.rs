@@ -859,8 +859,7 @@ struct TurnTracker {
 impl TurnTracker {
     fn observe(&mut self, angle_rad: f64) {
         if let Some(last) = self.last_rad {
-            let pi = std::f64::consts::PI;
-            let step = (angle_rad - last + pi).rem_euclid(std::f64::consts::TAU) - pi;
+            let step = robots::wrap_angle(angle_rad - last);
             self.turned_rad += step;
             self.max_abs_turned_rad = self.max_abs_turned_rad.max(self.turned_rad.abs());
         }

@@ -286,7 +286,7 @@ impl RobotRig {
         let sample = self.reference.sample(t_s);
         self.reference_offset += self.extra_command * dt_s;
         let offset = self.reference_offset;
-        let heading_error = old_wrap(sample.heading_rad + offset.z - pose.z);
+        let heading_error = robots::wrap_angle(sample.heading_rad + offset.z - pose.z);
         let command = Vector3::new(
             sample.velocity.x + POSITION_GAIN_PER_S * (sample.position.x + offset.x - pose.x),
             sample.velocity.y + POSITION_GAIN_PER_S * (sample.position.y + offset.y - pose.y),
@@ -380,14 +380,5 @@ impl RobotRig {
         for v in self.odometry_pose.iter().chain(self.ekf.pose().iter()) {
             hasher.write_u64(v.to_bits());
         }
-    }
-}
-
-fn old_wrap(angle_rad: f64) -> f64 {
-    let a = (angle_rad + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-    if a <= -std::f64::consts::PI {
-        a + std::f64::consts::TAU
-    } else {
-        a
     }
 }

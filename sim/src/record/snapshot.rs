@@ -399,7 +399,7 @@ impl FrameBuilder {
             .map(|(r, t)| RobotMetrics {
                 robot_id: r.id,
                 error_xy_m: [r.pose.x - t.x_m, r.pose.y - t.y_m],
-                error_yaw_rad: old_wrap(r.pose.z - t.yaw_rad),
+                error_yaw_rad: robots::wrap_angle(r.pose.z - t.yaw_rad),
             })
             .collect();
         let estimate = out.active_estimate().map(|e| e.position);
@@ -444,13 +444,4 @@ pub(super) fn triad_geometry(out: &MrlStepOutput) -> Option<TriadGeometry> {
         [a.station_cov, b.station_cov, c.station_cov],
         sigma,
     ))
-}
-
-fn old_wrap(angle_rad: f64) -> f64 {
-    let a = (angle_rad + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-    if a <= -std::f64::consts::PI {
-        a + std::f64::consts::TAU
-    } else {
-        a
-    }
 }

@@ -308,12 +308,12 @@ impl Lrf {
         let centre = (0.5 * (y0 + y1)).atan2(0.5 * (x0 + x1));
         let (mut lo, mut hi) = (0.0f64, 0.0f64);
         for (x, y) in [(x0, y0), (x1, y0), (x1, y1), (x0, y1)] {
-            let d = wrap_pi(y.atan2(x) - centre);
+            let d = robots::wrap_angle(y.atan2(x) - centre);
             lo = lo.min(d);
             hi = hi.max(d);
         }
         let margin = self.angle_step_rad;
-        let start = wrap_pi(centre + lo - margin - pose.z);
+        let start = robots::wrap_angle(centre + lo - margin - pose.z);
         let end = start + (hi - lo) + 2.0 * margin;
         if end <= PI {
             Fan::Spans([self.beams_between(start, end), None])
@@ -422,9 +422,4 @@ pub fn wall_faces(world: &World) -> Vec<Segment> {
         .iter()
         .flat_map(|wall| wall.faces())
         .collect()
-}
-
-fn wrap_pi(a: f64) -> f64 {
-    let w = a.rem_euclid(std::f64::consts::TAU);
-    if w > PI { w - std::f64::consts::TAU } else { w }
 }

@@ -148,4 +148,11 @@ pub enum LocalizationError {
         /// What is missing.
         what: &'static str,
     },
+    /// An update that failed in a recorded run, read back from the recording: the run's
+    /// own error, by its message.
+    #[error("failed in the recorded run: {message}")]
+    Recorded {
+        /// The message the recording holds.
+        message: String,
+    },
 }

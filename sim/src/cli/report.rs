@@ -66,7 +66,7 @@ pub fn run(args: &ReportArgs) -> Result<(), CliError> {
         // The inputs frame of the step's time (the two streams hold one frame per step).
         while inputs_at.next_if(|f| f.t_ns < frame.t_ns).is_some() {}
         let inputs = inputs_at.peek().copied().filter(|f| f.t_ns == frame.t_ns);
-        let out = step_output(frame, header);
+        let out = step_output(frame, header).map_err(|e| bad_input(anyhow::anyhow!("{name}: {e}")))?;
         metrics
             .observe(&out, inputs)
             .map_err(|e| bad_input(anyhow::anyhow!("{name}: {e}")))?;

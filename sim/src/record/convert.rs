@@ -7,7 +7,7 @@ use localization::triad::Triad;
 use nalgebra::{Matrix3, Vector3};
 use recordings::{
     self as rec, Belief, EstimatorState, FixFailureCounts, FixInput, Mat3, MeasurementUsed, MrlInputRecord,
-    MrlStepFrame, Pose3, RangeInput, RunHeader, TriadChoice, TruthFrame, UpdateReportRecord,
+    MrlStepFrame, Pose3, RangeInput, RecordingError, RunHeader, TriadChoice, TruthFrame, UpdateReportRecord,
 };
 
 use crate::Simulation;
@@ -229,11 +229,10 @@ pub fn step_frame(
     }
 }
 
-pub(super) fn recorded_failure() -> LocalizationError {
-    LocalizationError::InvalidParameter {
-        name: "recorded update",
-        value: f64::NAN,
-        reason: "failed in the recorded run (its message is in the recording)",
+/// A recorded failed update as the error it was, by its recorded message.
+pub(super) fn recorded_failure(message: &str) -> LocalizationError {
+    LocalizationError::Recorded {
+        message: message.to_string(),
     }
 }
 
@@ -252,30 +251,46 @@ pub(super) fn outcome_from_record(u: &rec::UpdateOutcome) -> Option<UpdateOutcom
             nis: *nis,
             threshold: *threshold,
         }),
-        rec::UpdateOutcome::Failed { .. } => Some(UpdateOutcome::Failed(recorded_failure())),
+        rec::UpdateOutcome::Failed { error } => Some(UpdateOutcome::Failed(recorded_failure(error))),
     }
 }
 
 /// The MRL step output a step record stands for, as far as the metrics need it (beliefs,
 /// updates, the initial state, triad, fix, failure counts, ranges with their stations). Not
-/// recorded, left at zero: the fix's range ages, the ranges' displacements and `in_fix`, the
-/// error of a failed update (replaced by a generic one).
-pub fn step_output(frame: &MrlStepFrame, header: &RunHeader) -> MrlStepOutput {
+/// recorded, left at zero: the fix's range ages, the ranges' displacements and `in_fix`; a
+/// failed update's error comes back as [`LocalizationError::Recorded`] with its message. A
+/// record that names a robot or an estimator the header does not, or a fix without a triad,
+/// is a [`RecordingError::Decode`].
+pub fn step_output(frame: &MrlStepFrame, header: &RunHeader) -> Result<MrlStepOutput, RecordingError> {
+    let bad = |reason: String| RecordingError::Decode {
+        topic: "/mrl/step".into(),
+        index: usize::try_from(frame.step).unwrap_or(usize::MAX),
+        log_time_ns: u64::try_from(frame.t_ns).unwrap_or(0),
+        reason,
+    };
     let node_robot = |id: u32| {
         header
             .robots
             .iter()
             .position(|r| r.id == id)
-            .map_or(id as usize, |i| i + 1)
+            .map(|i| i + 1)
+            .ok_or_else(|| bad(format!("robot id {id} is not among the header's robots")))
     };
-    let triad = frame.triad.map(|t| {
-        let mut robots = t.robots.map(node_robot);
-        robots.sort_unstable();
-        Triad {
-            robots,
-            number: t.number as usize,
+    let triad = match frame.triad {
+        Some(t) => {
+            let mut robots = [
+                node_robot(t.robots[0])?,
+                node_robot(t.robots[1])?,
+                node_robot(t.robots[2])?,
+            ];
+            robots.sort_unstable();
+            Some(Triad {
+                robots,
+                number: t.number as usize,
+            })
         }
-    });
+        None => None,
+    };
     let initial = frame
         .estimators
         .iter()
@@ -291,9 +306,11 @@ pub fn step_output(frame: &MrlStepFrame, header: &RunHeader) -> MrlStepOutput {
         .estimators
         .iter()
         .map(|e| {
+            let kind =
+                estimator_kind(&e.name).ok_or_else(|| bad(format!("unknown estimator {:?}", e.name)))?;
             let update = outcome_from_record(&e.outcome);
-            EstimatorOutput {
-                kind: estimator_kind(&e.name).unwrap_or(EstimatorKind::Ekf),
+            Ok(EstimatorOutput {
+                kind,
                 estimate: e.belief.map(|b| Estimate {
                     position: na_vec3(&b.position_m),
                     velocity: na_vec3(&b.velocity_mps),
@@ -310,11 +327,53 @@ pub fn step_output(frame: &MrlStepFrame, header: &RunHeader) -> MrlStepOutput {
                 } else {
                     None
                 },
-            }
+            })
         })
-        .collect();
+        .collect::<Result<_, RecordingError>>()?;
     let f = &frame.fix_failures;
-    MrlStepOutput {
+    let fix = match (frame.fix, triad) {
+        (Some(x), Some(triad)) => Some(FixOutput {
+            triad,
+            position: na_vec3(&x.z_m),
+            covariance: na_mat3(&x.q_t_m2),
+            mean_range_age_s: 0.0,
+            max_range_age_s: 0.0,
+            initialisation: initialising,
+        }),
+        (Some(_), None) => return Err(bad("a fix without a triad".into())),
+        (None, _) => None,
+    };
+    let ranges = frame
+        .ranges
+        .iter()
+        .map(|r| {
+            Ok(RangeUsed {
+                robot: node_robot(r.robot_id)?,
+                t_ns: r.measured_t_ns,
+                age_s: s_from_ns(frame.t_ns - r.measured_t_ns),
+                range_m: r.range_m,
+                // sqrt(fl(s * s)) == s for every double without over- or underflow.
+                sigma_m: r.range_var_m2.sqrt(),
+                range_used_m: r.range_m,
+                displacement_m: Vector3::zeros(),
+                station: na_vec3(&r.station_m),
+                station_cov: na_mat3(&r.station_cov_m2),
+                fresh: r.fresh,
+                in_fix: false,
+            })
+        })
+        .collect::<Result<_, RecordingError>>()?;
+    let active = header
+        .estimators
+        .iter()
+        .position(|n| *n == header.active_estimator)
+        .ok_or_else(|| {
+            bad(format!(
+                "active estimator {:?} is not recorded",
+                header.active_estimator
+            ))
+        })?;
+    Ok(MrlStepOutput {
         t_ns: frame.t_ns,
         dt_s: frame.dt_s,
         u_t: na_vec3(&frame.u_t_mps),
@@ -328,17 +387,7 @@ pub fn step_output(frame: &MrlStepFrame, header: &RunHeader) -> MrlStepOutput {
                 TriadSource::Policy
             }
         }),
-        fix: frame.fix.map(|x| FixOutput {
-            triad: triad.unwrap_or(Triad {
-                robots: [1, 2, 3],
-                number: 1,
-            }),
-            position: na_vec3(&x.z_m),
-            covariance: na_mat3(&x.q_t_m2),
-            mean_range_age_s: 0.0,
-            max_range_age_s: 0.0,
-            initialisation: initialising,
-        }),
+        fix,
         fix_failures: FixFailures {
             collinear: u64::from(f.collinear),
             no_intersection: u64::from(f.no_intersection),
@@ -346,31 +395,10 @@ pub fn step_output(frame: &MrlStepFrame, header: &RunHeader) -> MrlStepOutput {
             other: u64::from(f.other),
         },
         fix_error: None,
-        ranges: frame
-            .ranges
-            .iter()
-            .map(|r| RangeUsed {
-                robot: node_robot(r.robot_id),
-                t_ns: r.measured_t_ns,
-                age_s: s_from_ns(frame.t_ns - r.measured_t_ns),
-                range_m: r.range_m,
-                // sqrt(fl(s * s)) == s for every double without over- or underflow.
-                sigma_m: r.range_var_m2.sqrt(),
-                range_used_m: r.range_m,
-                displacement_m: Vector3::zeros(),
-                station: na_vec3(&r.station_m),
-                station_cov: na_mat3(&r.station_cov_m2),
-                fresh: r.fresh,
-                in_fix: false,
-            })
-            .collect(),
+        ranges,
         estimators,
-        active: header
-            .estimators
-            .iter()
-            .position(|n| *n == header.active_estimator)
-            .unwrap_or(0),
-    }
+        active,
+    })
 }
 
 /// The MRL input of a recorded input (robot indices as the node counts them).

@@ -88,6 +88,17 @@ impl SolvabilityCheck {
     }
 }
 
+/// A step's solvability check as the metrics evaluated it: the fingerprint of its inputs
+/// ([`SolvabilityCheck::fingerprint`], so that a replay with the same inputs can take the
+/// result instead of recomputing it) and whether the step counted as solvable.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SolvabilityVerdict {
+    /// FNV-1a of the check's inputs and threshold.
+    pub fingerprint: u64,
+    /// Whether the step counted as solvable.
+    pub solvable: bool,
+}
+
 /// FNV-1a (64 bit, offset basis `0xcbf29ce484222325`, prime `0x100000001b3`) over 64-bit
 /// words: the fingerprints of the recordings (`sim::record::beliefs_fnv1a`,
 /// [`SolvabilityCheck::fingerprint`]).
@@ -953,14 +964,17 @@ impl RunMetrics {
     /// range sigmas (a step without a triad counts as not solvable); a triad
     /// switch when the triad's number changes.
     ///
-    /// Returns the step's solvability check as its [`SolvabilityCheck::fingerprint`] and
-    /// result (`None` without a check), for the recording.
-    pub fn observe_step(&mut self, out: &MrlStepOutput, truth: &Vector3<f64>) -> Option<(u64, bool)> {
+    /// Returns the step's solvability check as its [`SolvabilityVerdict`] (`None` without a
+    /// check), for the recording.
+    pub fn observe_step(&mut self, out: &MrlStepOutput, truth: &Vector3<f64>) -> Option<SolvabilityVerdict> {
         let check = self.observe_step_deferred(out, truth)?;
         let threshold = self.config.solvable_threshold;
         let solvable = check.is_solvable(threshold);
         self.count_solvable(u64::from(solvable));
-        Some((check.fingerprint(threshold), solvable))
+        Some(SolvabilityVerdict {
+            fingerprint: check.fingerprint(threshold),
+            solvable,
+        })
     }
 
     /// [`RunMetrics::observe_step`] without its solvability check, which it returns

@@ -10,7 +10,7 @@ use nalgebra::{Matrix3, Rotation3, Vector2, Vector3};
 use worlds::{Feedback, World};
 
 use crate::SimError;
-use crate::metrics::{MetricsConfig, PlainSummary, RunInfo, RunMetrics, Summary};
+use crate::metrics::{MetricsConfig, PlainSummary, RunInfo, RunMetrics, SolvabilityVerdict, Summary};
 use crate::mrl::{FromWorld, MrlConfig, MrlNode};
 use crate::perception::Perception;
 use crate::physics::{BodyState, Physics, PlanarState};
@@ -88,7 +88,7 @@ pub struct Simulation {
     pub mrl_stepped: bool,
     /// That step's solvability check as the metrics evaluated it (its fingerprint and
     /// result, [`RunMetrics::observe_step`]), for the recording; `None` without one.
-    pub mrl_solvability: Option<(u64, bool)>,
+    pub mrl_solvability: Option<SolvabilityVerdict>,
     /// The run's metrics (fed at every MRL step).
     pub metrics: Option<RunMetrics>,
     /// What the formation controller computed at its last step (`u_C`, centre, heading).

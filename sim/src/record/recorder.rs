@@ -202,7 +202,11 @@ impl RunRecorder {
             };
             let mut inputs: Vec<MrlInput> = self.pending.drain(..=end).collect();
             inputs.pop();
-            snap.step = Some(Box::new((node.output().clone(), inputs, sim.mrl_solvability)));
+            snap.step = Some(Box::new(StepSnapshot {
+                out: node.output().clone(),
+                inputs,
+                solvability: sim.mrl_solvability,
+            }));
             self.counts.mrl_steps += 1;
             self.counts.mrl_inputs += 1;
         }

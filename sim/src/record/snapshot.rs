@@ -13,7 +13,7 @@ use recordings::{
     RobotEstimateFrame, RobotMetrics, RunHeader, TruthFrame,
 };
 
-use crate::metrics::{LOST_AFTER_S, TRACKED_THRESHOLD_M};
+use crate::metrics::{LOST_AFTER_S, SolvabilityVerdict, TRACKED_THRESHOLD_M};
 use crate::mrl::{MrlInput, MrlStepOutput, TriadSource, UpdateOutcome};
 use crate::sensors::{CameraEvent, CameraOutcome};
 use robots::units::{ns_from_s, s_from_ns};
@@ -39,8 +39,16 @@ pub(super) struct CameraSnapshot {
 }
 
 /// An MRL step as the recorder takes it: the node's output, its inputs since the previous
-/// step, and the metrics' solvability check of the step (fingerprint and result).
-pub(super) type StepSnapshot = (MrlStepOutput, Vec<MrlInput>, Option<(u64, bool)>);
+/// step, and the metrics' solvability check of the step.
+#[derive(Debug, Clone)]
+pub(super) struct StepSnapshot {
+    /// The node's output of the step.
+    pub(super) out: MrlStepOutput,
+    /// The node's inputs since the previous step.
+    pub(super) inputs: Vec<MrlInput>,
+    /// The metrics' solvability check of the step.
+    pub(super) solvability: Option<SolvabilityVerdict>,
+}
 
 /// What one physics step left to record, copied cheaply on the simulation thread; the frames
 /// are built from it on the writer thread.
@@ -102,7 +110,11 @@ impl FrameBuilder {
             self.camera(cam)?;
         }
         if let Some(step) = snap.step {
-            let (out, inputs, solvability) = *step;
+            let StepSnapshot {
+                out,
+                inputs,
+                solvability,
+            } = *step;
             self.step(&out, &inputs, solvability, snap.truth.as_ref())?;
             self.last_output = Some(out);
         }
@@ -209,7 +221,7 @@ impl FrameBuilder {
         &mut self,
         out: &MrlStepOutput,
         pending: &[MrlInput],
-        solvability: Option<(u64, bool)>,
+        solvability: Option<SolvabilityVerdict>,
         truth: Option<&TruthFrame>,
     ) -> Result<(), RecordingError> {
         let t = out.t_ns;
@@ -253,10 +265,15 @@ impl FrameBuilder {
             u_t_mps: vec3(&out.u_t),
             inputs,
             beliefs_fnv1a: beliefs_fnv1a(out),
-            solvability: solvability.map(|(inputs_fnv1a, solvable)| RecordedCheck {
-                inputs_fnv1a,
-                solvable,
-            }),
+            solvability: solvability.map(
+                |SolvabilityVerdict {
+                     fingerprint: inputs_fnv1a,
+                     solvable,
+                 }| RecordedCheck {
+                    inputs_fnv1a,
+                    solvable,
+                },
+            ),
         })?;
         let truth_p = truth.map(|f| na_vec3(&f.uav.position_m));
         let frame = step_frame(out, self.steps, &self.header, &self.ids, truth_p.as_ref());

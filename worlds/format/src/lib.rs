@@ -4,6 +4,8 @@
 //! [`WorldError`] line `FILE:LINE:COLUMN: FIELD.PATH: MESSAGE` (paths: see [`FieldPath`]).
 //!
 //! The shipped worlds are the `*.toml` files of `worlds/`, the directory above this crate's.
+//! This crate only reads and checks files: it builds no simulation (that is `sim`) and maps
+//! onto the math crates' own parameter types where they exist.
 
 mod check;
 mod document;

@@ -31,7 +31,18 @@ pub use error::LocalizationError;
 /// Short alias for results of this crate.
 pub type Result<T> = std::result::Result<T, LocalizationError>;
 
-/// The names most users need.
+/// The names most users need: trilateration with its covariance, the three estimators, the
+/// solvability maps, triad selection, and the MRL node with its configuration and metrics.
 pub mod prelude {
+    pub use crate::ekf::{Ekf, EkfConfig};
     pub use crate::error::LocalizationError;
+    pub use crate::estimator::{Estimate, InitialState, PositionEstimator, VelocityModel};
+    pub use crate::metrics::{MetricsConfig, RunMetrics, Summary};
+    pub use crate::mrl::{EstimatorKind, MrlConfig, MrlInput, MrlNode, MrlStepOutput};
+    pub use crate::particle_filter::{ParticleFilter, ParticleFilterConfig};
+    pub use crate::propagation::{Fix, StationCovariances, trilaterate_with_covariance};
+    pub use crate::range_ekf::{RangeEkf, RangeEkfConfig};
+    pub use crate::solvability::{SolvabilityMapper, TriadUncertainty};
+    pub use crate::triad::{Triad, TriadPolicy, TriadSelector};
+    pub use crate::trilateration::trilaterate;
 }

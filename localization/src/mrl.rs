@@ -73,6 +73,15 @@ pub enum MrlInput {
     },
 }
 
+impl MrlInput {
+    /// The input's time, ns.
+    pub fn t_ns(&self) -> i64 {
+        match *self {
+            Self::RobotPose { t_ns, .. } | Self::Range { t_ns, .. } | Self::Step { t_ns, .. } => t_ns,
+        }
+    }
+}
+
 /// Running counters of a node.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct MrlStats {

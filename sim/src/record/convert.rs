@@ -401,6 +401,37 @@ pub fn step_output(frame: &MrlStepFrame, header: &RunHeader) -> Result<MrlStepOu
     })
 }
 
+/// The record of a robot pose or a camera range pushed to the node (robot indices as the node
+/// counts them); `None` for a step, which the inputs frame records as its own time. The inverse
+/// of [`node_input`].
+pub(super) fn input_record(input: &MrlInput) -> Option<MrlInputRecord> {
+    match *input {
+        MrlInput::RobotPose {
+            robot_index,
+            t_ns,
+            position,
+            covariance,
+        } => Some(MrlInputRecord::Pose {
+            robot_index: robot_index as u32,
+            t_ns,
+            station_m: vec3(&position),
+            station_cov_m2: mat3(&covariance),
+        }),
+        MrlInput::Range {
+            robot_index,
+            t_ns,
+            range_m,
+            sigma_m,
+        } => Some(MrlInputRecord::Range {
+            robot_index: robot_index as u32,
+            t_ns,
+            range_m,
+            sigma_m,
+        }),
+        MrlInput::Step { .. } => None,
+    }
+}
+
 /// The MRL input of a recorded input (robot indices as the node counts them).
 pub fn node_input(input: &MrlInputRecord) -> MrlInput {
     match *input {

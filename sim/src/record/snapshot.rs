@@ -9,8 +9,8 @@ use localization::triad::Triad;
 use nalgebra::{Matrix3, Vector3};
 use recordings::{
     self as rec, CameraRangeFrame, EstimatorMetrics, FormationFrame, FrameSink, LaserScanFrame, LogEvent,
-    LogLevel, MetricsFrame, MrlInputRecord, MrlInputsFrame, RecordedCheck, RecordingError,
-    RobotEstimateFrame, RobotMetrics, RunHeader, TruthFrame,
+    LogLevel, MetricsFrame, MrlInputsFrame, RecordedCheck, RecordingError, RobotEstimateFrame, RobotMetrics,
+    RunHeader, TruthFrame,
 };
 
 use crate::metrics::{LOST_AFTER_S, SolvabilityVerdict, TRACKED_THRESHOLD_M};
@@ -227,37 +227,11 @@ impl FrameBuilder {
         let t = out.t_ns;
         let mut inputs = Vec::with_capacity(pending.len());
         for input in pending {
-            match *input {
-                MrlInput::RobotPose {
-                    robot_index,
-                    t_ns,
-                    position,
-                    covariance,
-                } => inputs.push(MrlInputRecord::Pose {
-                    robot_index: robot_index as u32,
-                    t_ns,
-                    station_m: vec3(&position),
-                    station_cov_m2: mat3(&covariance),
-                }),
-                MrlInput::Range {
-                    robot_index,
-                    t_ns,
-                    range_m,
-                    sigma_m,
-                } => inputs.push(MrlInputRecord::Range {
-                    robot_index: robot_index as u32,
-                    t_ns,
-                    range_m,
-                    sigma_m,
-                }),
-                MrlInput::Step { t_ns, .. } => {
-                    return Err(RecordingError::InvalidFrame {
-                        frame: "MrlInputsFrame",
-                        t_ns,
-                        reason: "the MRL node stepped twice between two recorded steps".into(),
-                    });
-                }
-            }
+            inputs.push(input_record(input).ok_or_else(|| RecordingError::InvalidFrame {
+                frame: "MrlInputsFrame",
+                t_ns: input.t_ns(),
+                reason: "the MRL node stepped twice between two recorded steps".into(),
+            })?);
         }
         self.sink.write_mrl_inputs(&MrlInputsFrame {
             t_ns: t,

@@ -72,7 +72,7 @@ pub mod topic {
     pub fn robot_scan(id: u32) -> String {
         format!("/robot_{id}/scan")
     }
-    /// `foxglove.PointCloud` of every n-th scan of robot `id` (FLOAT32 x, y in the sensor
+    /// `foxglove.PointCloud` of every n-th scan of robot `id` (FLOAT32 x, y, z = 0 in the sensor
     /// frame, `pose` = the sensor pose in `world`).
     pub fn robot_scan_points(id: u32) -> String {
         format!("/robot_{id}/scan_points")

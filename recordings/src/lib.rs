@@ -32,7 +32,7 @@ pub use frames::{
     RobotEstimateFrame, RobotInfo, RobotMetrics, RunHeader, SolvabilitySliceFrame, TriadChoice, TruthFrame,
     UpdateOutcome, UpdateReportRecord, Vec3, WallInfo,
 };
-pub use mcap_blueprint::{mcap_blueprint, write_mcap_blueprint};
+pub use mcap_blueprint::{MCAP_SCENE_VIEW, MCAP_TIMELINE, write_mcap_blueprint};
 pub use mcap_integrity::{Damage, DamagedPart};
 pub use mcap_reader::{
     ChannelSummary, McapReader, McapSummary, Recording, Records, SalvageReport, Salvaged,

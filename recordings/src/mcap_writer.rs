@@ -837,12 +837,14 @@ impl<W: Write + Seek> FrameSink for McapWriter<W> {
         let seen = self.scans_seen[idx];
         self.scans_seen[idx] = seen.wrapping_add(1);
         if self.config.point_cloud_every > 0 && seen.is_multiple_of(self.config.point_cloud_every) {
-            let mut data = Vec::with_capacity(8 * n);
+            // x, y and z = 0 in the scan plane: Foxglove reads a missing z as 0, Rerun's
+            // importer drops a cloud without one.
+            let mut data = Vec::with_capacity(12 * n);
             for (i, &r) in frame.ranges_m.iter().enumerate() {
                 if r.is_finite() {
                     let a = frame.start_angle_rad + frame.angle_step_rad * i as f64;
                     let r = f64::from(r);
-                    for v in [(r * a.cos()) as f32, (r * a.sin()) as f32] {
+                    for v in [(r * a.cos()) as f32, (r * a.sin()) as f32, 0.0] {
                         data.extend_from_slice(&v.to_le_bytes());
                     }
                 }
@@ -856,8 +858,8 @@ impl<W: Write + Seek> FrameSink for McapWriter<W> {
                 timestamp: Some(timestamp(t)),
                 frame_id: frame_id::WORLD.into(),
                 pose: Some(fg_pose(&frame.world_from_sensor)),
-                point_stride: 8,
-                fields: vec![field("x", 0), field("y", 4)],
+                point_stride: 12,
+                fields: vec![field("x", 0), field("y", 4), field("z", 8)],
                 data: data.into(),
             };
             self.write_proto(self.ch.scan_points[idx], t, "PointCloud", &cloud)?;

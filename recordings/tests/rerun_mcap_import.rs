@@ -66,13 +66,14 @@ fn the_rerun_importer_decodes_every_channel_including_the_mrl_records() {
 
 /// `run.rbl` beside `run.mcap` lays out what the importer makes of it: the blueprint is for the
 /// application id the viewer gives an MCAP it opens (the file's stem), its time panel is on a
-/// timeline the importer writes, and its 3D view has transforms and poses to draw.
+/// timeline the importer writes, its 3D view looks from frame `world`, where the importer puts
+/// the poses and the scan points, and gives the poses bodies to draw.
 #[test]
 fn the_mcap_blueprint_matches_what_the_importer_makes_of_the_mcap() {
     let dir = common::out_path("mcap-blueprint");
     std::fs::create_dir_all(&dir).unwrap();
     let mcap_path = dir.join("run.mcap");
-    let rbl = recordings::write_mcap_blueprint(&mcap_path).unwrap();
+    let rbl = recordings::write_mcap_blueprint(&mcap_path, &common::header()).unwrap();
     assert_eq!(rbl, dir.join("run.rbl"));
     let c = recordings::read_rrd(&rbl).unwrap();
     assert_eq!(c.blueprint_application_id.as_deref(), Some("run"), "{c:?}");
@@ -93,9 +94,32 @@ fn the_mcap_blueprint_matches_what_the_importer_makes_of_the_mcap() {
     };
     assert!(strings(":class_identifier").iter().any(|v| v == "3D"), "{c:?}");
     assert!(
-        strings(":display_name").iter().any(|v| v == "scene (run.mcap)"),
+        strings(":display_name")
+            .iter()
+            .any(|v| v == recordings::MCAP_SCENE_VIEW),
         "{c:?}"
     );
+    assert_eq!(
+        strings("/SpatialInformation:SpatialInformation:target_frame"),
+        vec!["world".to_string()],
+        "{c:?}"
+    );
+    assert_eq!(
+        strings("/EyeControls3D:EyeControls3D:tracking_entity"),
+        vec!["/truth/uav".to_string()],
+        "{c:?}"
+    );
+    // The bodies of the poses and the transforms' axes (`Lines3D` draws `LineStrips3D`).
+    let visualizers = strings(":visualizer_type");
+    for v in [
+        "Cylinders3D",
+        "Lines3D",
+        "Points3D",
+        "Arrows3D",
+        "TransformAxes3D",
+    ] {
+        assert!(visualizers.iter().any(|t| t == v), "{v}: {visualizers:?}");
+    }
 
     let bytes = mcap_bytes(&frames(2.0), &McapConfig::default());
     let mut timelines = std::collections::BTreeSet::new();
@@ -114,7 +138,21 @@ fn the_mcap_blueprint_matches_what_the_importer_makes_of_the_mcap() {
         .flat_map(|c| lenses.apply(c, &runtime).collect::<Vec<_>>())
         .map(|c| c.unwrap())
         .collect();
+    let mut scan_points = 0;
     for chunk in chunks {
+        let positions = chunk
+            .iter_slices::<[f32; 3]>("Points3D:positions".into())
+            .map(|p| p.len())
+            .sum::<usize>();
+        if chunk.entity_path().to_string().ends_with("/scan_points") && positions > 0 {
+            let frames = chunk
+                .iter_slices::<String>("CoordinateFrame:frame".into())
+                .flatten()
+                .map(|f| f.to_string())
+                .collect::<std::collections::BTreeSet<_>>();
+            assert_eq!(frames, ["world".to_string()].into(), "{}", chunk.entity_path());
+            scan_points += positions;
+        }
         timelines.extend(chunk.timelines().keys().map(|t| t.to_string()));
         components
             .entry(chunk.entity_path().to_string())
@@ -125,6 +163,25 @@ fn the_mcap_blueprint_matches_what_the_importer_makes_of_the_mcap() {
         timelines.contains(&timeline[0]),
         "importer timelines {timelines:?}"
     );
+    // Every 10th scan of each robot is a cloud; every beam of the test scans returns.
+    let expected: usize = frames(2.0)
+        .iter()
+        .filter_map(|f| match f {
+            common::AnyFrame::Scan(s) => Some(s),
+            _ => None,
+        })
+        .fold(BTreeMap::<u32, Vec<usize>>::new(), |mut by_robot, s| {
+            by_robot
+                .entry(s.robot_id)
+                .or_default()
+                .push(s.ranges_m.iter().filter(|r| r.is_finite()).count());
+            by_robot
+        })
+        .values()
+        .flat_map(|scans| scans.iter().step_by(10))
+        .sum();
+    assert!(expected > 0);
+    assert_eq!(scan_points, expected, "Points3D positions of the scan clouds");
     for (entity, component) in [
         ("/tf/truth", "Transform3D:translation"),
         ("/tf/robot_estimates", "Transform3D:translation"),

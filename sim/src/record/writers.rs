@@ -175,7 +175,7 @@ impl Tee {
         let mcap = match &options.mcap_path {
             Some(path) => {
                 let writer = McapWriter::create(path, header, &options.mcap)?;
-                recordings::write_mcap_blueprint(path)?;
+                recordings::write_mcap_blueprint(path, header)?;
                 Some(writer)
             }
             None => None,

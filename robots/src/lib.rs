@@ -1,6 +1,7 @@
 //! Robot models and controllers as plain math, no physics engine: omni-robot (OWMR) kinematics,
-//! encoders, odometry with UMB correction, wheel PID and DC motor, UMB calibration, the quadrotor
-//! and its cascaded controller, and the reference paths (thesis Ch. 4.1, App. B).
+//! encoders, odometry with UMB correction, wheel PID and DC motor, the robot's own 100 Hz loop
+//! (odometry, EKF, path follower, PIDs), UMB calibration, the quadrotor and its cascaded
+//! controller, and the reference paths (thesis Ch. 4.1, App. B).
 
 mod drive;
 mod encoder;
@@ -12,6 +13,7 @@ mod path;
 mod pid;
 pub mod quadrotor;
 pub mod robot_ekf;
+mod robot_loop;
 pub mod scan_match;
 mod segment_script;
 mod umb;
@@ -32,6 +34,10 @@ pub use quadrotor::{
     Mixer, QuadrotorCommand, QuadrotorController, QuadrotorGains, QuadrotorParams, QuadrotorSetpoint,
     QuadrotorState, RotorLag,
 };
+pub use robot_loop::{
+    ContactNoise, HEADING_GAIN_PER_S, POSITION_GAIN_PER_S, Reference, RobotLoop, RobotLoopConfig,
+    RobotLoopOutput,
+};
 pub use segment_script::SegmentScript;
 pub use umb::{
     UmbCalibration, UmbMeasurements, UmbRun, UmbSegment, Umbmark, calibrate_umb, drive_segments,
@@ -44,7 +50,8 @@ pub mod prelude {
     pub use crate::{
         DcMotor, Encoder, EncoderParams, GRAVITY_MPS2, Mixer, MotorParams, Odometry, OdometryNoise,
         OmniGeometry, OmniKinematics, PathSample, PathSpec, Pid, PidGains, QuadrotorController,
-        QuadrotorGains, QuadrotorParams, QuadrotorSetpoint, QuadrotorState, RobotsError, RotorLag,
-        UmbCorrection, WheelDeviations, WheelSpeedLoop, calibrate_umb,
+        QuadrotorGains, QuadrotorParams, QuadrotorSetpoint, QuadrotorState, Reference, RobotLoop,
+        RobotLoopConfig, RobotsError, RotorLag, UmbCorrection, WheelDeviations, WheelSpeedLoop,
+        calibrate_umb,
     };
 }

@@ -225,13 +225,13 @@ pub fn umb_run_errors(world: &World, robot_id: u32, runs: &[UmbRun]) -> Result<V
         .map(|run| {
             let mut series = ErrorSeries::default();
             let sim = drive_run_with(world, spec, *run, spec.umb_correction.clone(), &mut |sim| {
-                series.push(&pose_error(sim, sim.robots[0].odometry_pose));
+                series.push(&pose_error(sim, sim.robots[0].control.odometry_pose));
             })?;
             let robot = &sim.robots[0];
             Ok(UmbRunError {
-                odometry_error: pose_error(&sim, robot.odometry_pose),
-                ekf_error: pose_error(&sim, robot.ekf.pose()),
-                ekf_covariance: robot.ekf.covariance(),
+                odometry_error: pose_error(&sim, robot.control.odometry_pose),
+                ekf_error: pose_error(&sim, robot.control.ekf.pose()),
+                ekf_covariance: robot.control.ekf.covariance(),
                 odometry_error_over_run: series,
             })
         })

@@ -109,8 +109,8 @@ impl Perception {
         unit.stats.scans += 1;
         match unit.matcher.match_scan_near(
             &unit.scan.as_lrf_scan(),
-            &robot.ekf.pose(),
-            &robot.ekf.covariance(),
+            &robot.control.ekf.pose(),
+            &robot.control.ekf.covariance(),
         ) {
             Ok(found) => match robot.update_scan_match(&found)? {
                 robots::robot_ekf::UpdateOutcome::Gated { .. } => unit.stats.gated += 1,

@@ -1,5 +1,6 @@
-//! One simulated omni robot: its chassis in Rapier, its three wheels with their
-//! own spin, motors, encoders, wheel-speed PIDs, odometry and path follower.
+//! One simulated omni robot: its chassis in Rapier, its three wheels with their own spin,
+//! motors and encoders (the plant), and the robot's own loop ([`robots::RobotLoop`]: odometry,
+//! EKF, path follower, wheel-speed PIDs) fed by the encoders' counts.
 //!
 //! The physical robot uses the *true* geometry (wheel diameters and arms with
 //! the world's deviations); its odometry uses the nominal geometry with its UMB
@@ -9,14 +10,13 @@
 //! With `[robot.wheel_contact]` on, the wheels' effective rolling radii also wander
 //! ([`RollingRadiusWander`]) and the robot's EKF adds the matching process noise.
 
-use nalgebra::Matrix3;
 use nalgebra::{Vector2, Vector3};
 use rand_distr::{Distribution, Normal};
 use rapier3d::prelude::RigidBodyHandle;
-use robots::robot_ekf::{OdometryInput, OdometryModel, RobotEkf, UpdateOutcome};
+use robots::robot_ekf::UpdateOutcome;
 use robots::scan_match::ScanMatch;
-use robots::{DcMotor, Encoder, Odometry, OmniKinematics, PathSpec, Pid, SegmentScript, counts_vector};
-use worlds::{EncoderSensor, Floor, RobotSpec, WheelContact};
+use robots::{DcMotor, Encoder, OmniKinematics, Reference, RobotLoop, RobotLoopConfig, SegmentScript};
+use worlds::{EncoderSensor, Floor, RobotSpec};
 
 use crate::SimError;
 use crate::omni::{self, OmniWheel, PlanarChassis, RollingRadiusWander, TractionStep, WheelLoad};
@@ -32,11 +32,6 @@ const WHEEL_OWN_INERTIA_KG_M2: f64 = 3.0e-5;
 /// within the 0.02-0.05 reported for small omni wheels on hard floors.
 const ROLLING_RESISTANCE: f64 = 0.03;
 
-/// Gain of the path follower on the position error (1/s).
-const POSITION_GAIN_PER_S: f64 = 1.0;
-/// Gain of the path follower on the heading error (1/s).
-const HEADING_GAIN_PER_S: f64 = 1.0;
-
 /// What a robot's loop commands and measures, for the closed loop and the metrics.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct RobotTelemetry {
@@ -48,24 +43,6 @@ pub struct RobotTelemetry {
     pub traction: TractionStep,
 }
 
-/// What the robot follows.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Reference {
-    /// A path of the world file.
-    Path(PathSpec),
-    /// A scripted sequence of moves (UMB calibration runs).
-    Script(SegmentScript),
-}
-
-impl Reference {
-    fn sample(&self, t_s: f64) -> robots::PathSample {
-        match self {
-            Self::Path(path) => path.sample(t_s),
-            Self::Script(script) => script.sample(t_s),
-        }
-    }
-}
-
 /// One robot of the simulation.
 pub struct RobotRig {
     /// Robot number (1-based).
@@ -75,31 +52,14 @@ pub struct RobotRig {
     shape: ChassisShape,
     wheels: [OmniWheel; 3],
     motors: [DcMotor; 3],
-    pids: [Pid; 3],
     encoders: [Encoder; 3],
     /// Wheel spins (rad/s), the wheels' own state.
     spin_rad_s: [f64; 3],
     /// Wheel angles (rad), integrated from the spins.
     angle_rad: [f64; 3],
     voltage_v: [f64; 3],
-    odometry: Odometry,
-    /// Calibrated kinematics the robot's odometry believes.
-    software: OmniKinematics,
-    /// Nominal kinematics the wheel setpoints come from (as `robots::drive`).
-    control: OmniKinematics,
-    /// Pose from odometry `[x, y, psi]`.
-    pub odometry_pose: Vector3<f64>,
-    /// The robot's own EKF (Eq. 4.24-4.34): odometry prediction, LRF updates.
-    pub ekf: RobotEkf,
-    reference: Reference,
-    /// Extra world-frame velocity added to the path (formation control share).
-    pub extra_command: Vector3<f64>,
-    /// The displacement the extra command has accumulated: the robot follows
-    /// its own path shifted by it, so the path follower does not pull the
-    /// formation's motion (Eq. 8.11) back.
-    pub reference_offset: Vector3<f64>,
-    /// Rim distance each wheel has rolled by its encoder (m, nominal radius).
-    pub encoder_rim_distance_m: [f64; 3],
+    /// The robot's own loop: odometry, EKF, path follower, PIDs.
+    pub control: RobotLoop,
     /// Last loop's telemetry.
     pub telemetry: RobotTelemetry,
     last_counts: [i64; 3],
@@ -108,8 +68,6 @@ pub struct RobotRig {
     rng: SimRng,
     /// The wheels' wandering effective rolling radii (`[robot.wheel_contact]`).
     contact: RollingRadiusWander,
-    /// The contact model as the robot's software knows it, for its EKF's process noise.
-    contact_params: WheelContact,
 }
 
 impl RobotRig {
@@ -143,11 +101,7 @@ impl RobotRig {
             wheel.rim_direction = Vector2::new(d[0], d[1]);
             wheel.radius_m = truth.wheel_radii_m()[i];
         }
-        let pid = Pid::new(spec.pid.clone()).map_err(err)?;
         let encoder = Encoder::new(&spec.encoder, 0.0).map_err(err)?;
-        let odometry = Odometry::new(&spec.geometry, &spec.encoder, &spec.umb_correction).map_err(err)?;
-        let software = odometry.kinematics().clone();
-        let control = OmniKinematics::nominal(&spec.geometry).map_err(err)?;
         let shape = ChassisShape {
             mass_kg: spec.chassis.mass_kg,
             radius_m: spec.chassis.radius_m,
@@ -159,11 +113,20 @@ impl RobotRig {
             ..PlanarState::default()
         };
         let body = physics.add_robot(&start, &shape);
-        let mut ekf_config = encoder_sensor.robot_ekf_config();
-        ekf_config.lrf_enabled = lrf_enabled;
-        let ekf = RobotEkf::new(
-            ekf_config,
+        let mut ekf = encoder_sensor.robot_ekf_config();
+        ekf.lrf_enabled = lrf_enabled;
+        let config = RobotLoopConfig {
+            geometry: spec.geometry.clone(),
+            encoder: spec.encoder.clone(),
+            umb_correction: spec.umb_correction.clone(),
+            pid: spec.pid.clone(),
+            ekf,
+            contact_noise: spec.wheel_contact.contact_noise(),
+        };
+        let control = RobotLoop::new(
+            &config,
             Vector3::new(start.position_m.x, start.position_m.y, start.yaw_rad),
+            Reference::Path(spec.world_path()),
         )
         .map_err(err)?;
         Ok(Self {
@@ -172,20 +135,11 @@ impl RobotRig {
             shape,
             wheels,
             motors: [motor.clone(), motor.clone(), motor],
-            pids: [pid.clone(), pid.clone(), pid],
             encoders: [encoder.clone(), encoder.clone(), encoder],
             spin_rad_s: [0.0; 3],
             angle_rad: [0.0; 3],
             voltage_v: [0.0; 3],
-            odometry,
-            software,
             control,
-            odometry_pose: Vector3::new(start.position_m.x, start.position_m.y, start.yaw_rad),
-            ekf,
-            reference: Reference::Path(spec.world_path()),
-            extra_command: Vector3::zeros(),
-            reference_offset: Vector3::zeros(),
-            encoder_rim_distance_m: [0.0; 3],
             telemetry: RobotTelemetry::default(),
             last_counts: [0; 3],
             speed_noise_mps: if encoder_sensor.noise {
@@ -198,13 +152,12 @@ impl RobotRig {
                 &spec.wheel_contact,
                 rng::stream(seed, rng::ids::WHEEL_CONTACT + index as u64),
             ),
-            contact_params: spec.wheel_contact.clone(),
         })
     }
 
     /// Replaces the robot's path by a scripted sequence of moves.
     pub fn set_script(&mut self, script: SegmentScript) {
-        self.reference = Reference::Script(script);
+        self.control.set_reference(Reference::Script(script));
     }
 
     /// Wheel angles (rad): what the encoders read.
@@ -222,19 +175,12 @@ impl RobotRig {
         self.last_counts
     }
 
-    /// The robot's odometry model (nominal geometry with UMB correction).
-    pub fn odometry(&self) -> &Odometry {
-        &self.odometry
-    }
-
-    /// The robot loop (100 Hz, Fig. 4.4): reads the encoders, integrates
-    /// odometry, predicts its EKF, follows the path on the EKF's pose (the
-    /// robot's belief), and runs the wheel-speed PIDs.
+    /// One 100 Hz tick (Fig. 4.4): the encoders read the wheels, with the wheel-speed noise of
+    /// Eq. (4.22), and the robot's loop turns the counts into motor voltages.
     pub fn control_tick(&mut self, t_s: f64, dt_s: f64) -> Result<(), SimError> {
         let err = |id: u32| move |e: robots::RobotsError| SimError::Robot { id, error: e };
         let mut counts = [0i64; 3];
-        let mut measured = [0.0; 3];
-        let m_per_count = *self.odometry.m_per_count();
+        let m_per_count = *self.control.odometry().m_per_count();
         for i in 0..3 {
             counts[i] = self.encoders[i].read(self.angle_rad[i]).map_err(err(self.id))?;
             // Eq. (4.22): the wheel-speed reading is noisy; the noise enters the
@@ -246,67 +192,18 @@ impl RobotRig {
                 counts[i] += normal.sample(&mut self.rng).round() as i64;
             }
         }
-        for i in 0..3 {
-            let rim_m = counts[i] as f64 * m_per_count[i];
-            self.encoder_rim_distance_m[i] += rim_m;
-            measured[i] = rim_m / dt_s / self.software.wheel_radii_m()[i];
-        }
         self.last_counts = counts;
-        self.odometry_pose = self.odometry.step_counts(&self.odometry_pose, counts);
-        let input = OdometryInput {
-            delta_counts: counts_vector(counts),
-            dt_s,
-        };
-        if self.contact_params.is_active() {
-            // Honest process noise: the wheel-speed noise of Eq. (4.22) plus the white-noise
-            // equivalent of the contact wander at the measured rim speed
-            // (`WheelContact::rim_speed_noise_density`, an upper bound of its variance).
-            let step = self
-                .odometry
-                .odometry_step(&self.ekf.pose(), &input)
-                .map_err(err(self.id))?;
-            let sigma = self.ekf.config().wheel_speed_sigma_mps;
-            let mut m = Matrix3::zeros();
-            for i in 0..3 {
-                let rim_speed_mps = counts[i] as f64 * m_per_count[i] / dt_s;
-                m[(i, i)] =
-                    sigma[i] * sigma[i] + self.contact_params.rim_speed_noise_density(rim_speed_mps) / dt_s;
-            }
-            self.ekf
-                .predict_with_input_covariance(&step, &m)
-                .map_err(err(self.id))?;
-        } else {
-            self.ekf
-                .predict_with(&self.odometry, &input)
-                .map_err(err(self.id))?;
-        }
-
-        // Path follower on the robot's own belief.
-        let pose = self.ekf.pose();
-        let sample = self.reference.sample(t_s);
-        self.reference_offset += self.extra_command * dt_s;
-        let offset = self.reference_offset;
-        let heading_error = robots::wrap_angle(sample.heading_rad + offset.z - pose.z);
-        let command = Vector3::new(
-            sample.velocity.x + POSITION_GAIN_PER_S * (sample.position.x + offset.x - pose.x),
-            sample.velocity.y + POSITION_GAIN_PER_S * (sample.position.y + offset.y - pose.y),
-            sample.yaw_rate_rad_s + HEADING_GAIN_PER_S * heading_error,
-        ) + self.extra_command;
-        let rim = self.control.rim_from_world(pose.z, &command);
-        let setpoint = self.control.wheel_rates_from_rim(&rim);
-        for i in 0..3 {
-            self.voltage_v[i] = self.pids[i]
-                .update(setpoint[i], measured[i], dt_s)
-                .map_err(err(self.id))?;
-        }
-        self.telemetry.command = command;
-        self.telemetry.wheel_setpoint_rad_s = [setpoint[0], setpoint[1], setpoint[2]];
+        let out = self.control.tick(t_s, dt_s, counts).map_err(err(self.id))?;
+        self.voltage_v = out.voltage_v;
+        self.telemetry.command = out.command;
+        self.telemetry.wheel_setpoint_rad_s = out.wheel_setpoint_rad_s;
         Ok(())
     }
 
     /// Fuses a map-based LRF pose (a scan match) into the robot's EKF.
     pub fn update_scan_match(&mut self, scan_match: &ScanMatch) -> Result<UpdateOutcome, SimError> {
-        self.ekf
+        self.control
+            .ekf
             .update_scan_match(scan_match)
             .map_err(|e| SimError::Robot {
                 id: self.id,
@@ -377,7 +274,12 @@ impl RobotRig {
             hasher.write_u64(self.angle_rad[i].to_bits());
             hasher.write_u64(self.contact.radius_errors()[i].to_bits());
         }
-        for v in self.odometry_pose.iter().chain(self.ekf.pose().iter()) {
+        for v in self
+            .control
+            .odometry_pose
+            .iter()
+            .chain(self.control.ekf.pose().iter())
+        {
             hasher.write_u64(v.to_bits());
         }
     }

@@ -296,9 +296,14 @@ impl Simulation {
         let robot_tick = self.robot_loop.next_ns() - self.robot_loop.period_ns() == self.now_ns;
         if robot_tick {
             for (i, robot) in self.robots.iter().enumerate() {
-                let pose = robot.ekf.pose();
+                let pose = robot.control.ekf.pose();
                 let station = Vector3::new(pose.x, pose.y, self.camera_height_m);
-                node.push_robot_pose(i, self.now_ns, station, robot.ekf.position_covariance_xyz())?;
+                node.push_robot_pose(
+                    i,
+                    self.now_ns,
+                    station,
+                    robot.control.ekf.position_covariance_xyz(),
+                )?;
             }
         }
         for event in &self.camera_events {
@@ -344,7 +349,7 @@ impl Simulation {
         let mut robot12 = [None, None];
         for robot in &self.robots {
             let t = self.physics.planar_state(robot.body);
-            let e = robot.ekf.pose();
+            let e = robot.control.ekf.pose();
             metrics
                 .observe_robot_pose_error(robot.id as usize, (Vector2::new(e.x, e.y) - t.position_m).norm());
             if let Some(slot) = (robot.id as usize)
@@ -376,14 +381,14 @@ impl Simulation {
             .robots
             .iter()
             .map(|r| {
-                let p = r.ekf.pose();
+                let p = r.control.ekf.pose();
                 Vector3::new(p.x, p.y, self.camera_height_m)
             })
             .collect();
         let covariances: Vec<Matrix3<f64>> = self
             .robots
             .iter()
-            .map(|r| r.ekf.position_covariance_xyz())
+            .map(|r| r.control.ekf.position_covariance_xyz())
             .collect();
         let sigma_l = self.world.sensors.camera.range_sigma_m;
         let receiver = estimate.position;
@@ -395,7 +400,7 @@ impl Simulation {
             .map_err(SimError::Localization)?;
         self.formation_status = Some(command.status);
         for (robot, v) in self.robots.iter_mut().zip(command.velocities_m_s.iter()) {
-            robot.extra_command = Vector3::new(v.x, v.y, 0.0);
+            robot.control.extra_command = Vector3::new(v.x, v.y, 0.0);
         }
         Ok(())
     }

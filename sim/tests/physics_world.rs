@@ -15,10 +15,10 @@ fn shipped(name: &str) -> World {
 fn drive(world: &World) -> (Simulation, Vector2<f64>, Vector2<f64>, Vector2<f64>, Vector2<f64>) {
     let mut sim = Simulation::new(world).unwrap();
     let t0 = sim.truth().robots[0].position_m;
-    let o0 = sim.robots[0].odometry_pose.xy();
+    let o0 = sim.robots[0].control.odometry_pose.xy();
     sim.run_until(world.settings.duration_s).unwrap();
     let t1 = sim.truth().robots[0].position_m;
-    let o1 = sim.robots[0].odometry_pose.xy();
+    let o1 = sim.robots[0].control.odometry_pose.xy();
     (sim, t0, t1, o0, o1)
 }
 
@@ -167,7 +167,7 @@ path = { kind = "line", start = [0.0, 0.0, 0.0], end = [0.0, 2.5, 0.0], speed_mp
         last_v = v;
     }
     let distance = sim.truth().robots[0].position_m.norm();
-    let odo = sim.robots[0].odometry_pose.xy().norm();
+    let odo = sim.robots[0].control.odometry_pose.xy().norm();
     println!(
         "after 1 s: true {distance:.3} m, odometry {odo:.3} m, saturated steps {saturated_steps}, max accel {max_accel:.3}"
     );
@@ -191,7 +191,7 @@ path = { kind = "line", start = [0.0, 0.0, 0.0], end = [0.0, 2.5, 0.0], speed_mp
     let mut sim = Simulation::new(&world).unwrap();
     sim.run_until(1.0).unwrap();
     let distance = sim.truth().robots[0].position_m.norm();
-    let odo = sim.robots[0].odometry_pose.xy().norm();
+    let odo = sim.robots[0].control.odometry_pose.xy().norm();
     println!("mu = 1: true {distance:.3} m, odometry {odo:.3} m");
     assert!(
         (odo - distance).abs() < 0.1 * overcount,
@@ -273,7 +273,7 @@ fn wheel_setpoints_come_from_the_nominal_geometry_not_the_calibration() {
         if command.norm() < 1e-3 {
             continue;
         }
-        let heading = robot.ekf.pose().z;
+        let heading = robot.control.ekf.pose().z;
         let rates = |k: &OmniKinematics| k.wheel_rates_from_rim(&k.rim_from_world(heading, &command));
         let (want, calibrated_rates) = (rates(&nominal), rates(&calibrated));
         for i in 0..3 {

@@ -26,11 +26,11 @@ fn square_swipe(lrf: bool, duration_s: f64) -> (Run, Simulation) {
         sim.run_until(sim.now_s() + 0.1).unwrap();
         let truth = sim.truth().robots[0];
         let robot = &sim.robots[0];
-        let est = robot.ekf.pose();
+        let est = robot.control.ekf.pose();
         let e = Vector2::new(est.x - truth.position_m.x, est.y - truth.position_m.y);
         let yaw_err = (est.z - truth.yaw_rad + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
             - std::f64::consts::PI;
-        let cov = robot.ekf.covariance();
+        let cov = robot.control.ekf.covariance();
         let sigma_xy = cov.fixed_view::<2, 2>(0, 0).into_owned();
         let d2 = sigma_xy
             .try_inverse()
@@ -93,7 +93,7 @@ fn lrf_fusion_can_be_switched_off_per_robot() {
     let mut sim = Simulation::new(&world).unwrap();
     sim.run_until(120.0).unwrap();
     assert!(sim.perception[0].lrf.is_none() && sim.perception[1].lrf.is_some());
-    let sigma = |i: usize| sim.robots[i].ekf.covariance()[(0, 0)].sqrt();
+    let sigma = |i: usize| sim.robots[i].control.ekf.covariance()[(0, 0)].sqrt();
     println!(
         "after 120 s: sigma_x robot 1 (no LRF) {:.4} m, robot 2 (LRF) {:.4} m",
         sigma(0),

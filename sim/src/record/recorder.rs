@@ -176,11 +176,11 @@ impl RunRecorder {
             let Some(robot) = sim.robots.iter().find(|r| r.id == ev.robot_id) else {
                 continue;
             };
-            let p = robot.ekf.pose();
+            let p = robot.control.ekf.pose();
             snap.cameras.push(CameraSnapshot {
                 event: *ev,
                 station_xy_m: [p.x, p.y],
-                station_cov: robot.ekf.position_covariance_xyz(),
+                station_cov: robot.control.ekf.position_covariance_xyz(),
             });
             self.counts.camera_ranges += u64::from(ev.range_m().is_some());
         }
@@ -216,8 +216,8 @@ impl RunRecorder {
                 .iter()
                 .map(|r| RobotSnapshot {
                     id: r.id,
-                    pose: r.ekf.pose(),
-                    covariance: r.ekf.covariance(),
+                    pose: r.control.ekf.pose(),
+                    covariance: r.control.ekf.covariance(),
                 })
                 .collect();
             self.counts.robot_estimates += sim.robots.len() as u64;
@@ -350,9 +350,9 @@ impl RunRecorder {
         let mut covariances = [Matrix3::zeros(); 3];
         for (k, &i) in indices.iter().enumerate() {
             let robot = sim.robots.get(i)?;
-            let p = robot.ekf.pose();
+            let p = robot.control.ekf.pose();
             stations[k] = Vector3::new(p.x, p.y, self.camera_height_m);
-            covariances[k] = robot.ekf.position_covariance_xyz();
+            covariances[k] = robot.control.ekf.position_covariance_xyz();
         }
         let centre = (stations[0] + stations[1] + stations[2]) / 3.0;
         let reach = stations

@@ -100,18 +100,20 @@ impl WheelContact {
         self.enabled && self.radius_sigma > 0.0
     }
 
-    /// The spectral density of the rim-distance error of a wheel rolling at `rim_speed_mps`,
-    /// as a white rim-speed noise would have it [(m/s)^2 s]: `2 radius_sigma^2 correlation_length_m
-    /// |v|`. Over a rolled distance much longer than the correlation length the Gauss-Markov error
-    /// has the variance of a white rim-speed noise of this density, and over any distance at most
-    /// that (the GM variance `2 sigma^2 l^2 (s/l - 1 + e^(-s/l)) <= 2 sigma^2 l s`), so a filter
-    /// that adds it as process noise covers the drift without under-reporting. Zero when inactive.
+    /// The wander as the robot's software models it for its EKF's process noise; `None` when
+    /// inactive.
+    pub fn contact_noise(&self) -> Option<robots::ContactNoise> {
+        self.is_active().then_some(robots::ContactNoise {
+            radius_sigma: self.radius_sigma,
+            correlation_length_m: self.correlation_length_m,
+        })
+    }
+
+    /// The spectral density of the rim-distance error of a wheel rolling at `rim_speed_mps`
+    /// ([`robots::ContactNoise::rim_speed_noise_density`]) [(m/s)^2 s]; zero when inactive.
     pub fn rim_speed_noise_density(&self, rim_speed_mps: f64) -> f64 {
-        if self.is_active() {
-            2.0 * self.radius_sigma * self.radius_sigma * self.correlation_length_m * rim_speed_mps.abs()
-        } else {
-            0.0
-        }
+        self.contact_noise()
+            .map_or(0.0, |c| c.rim_speed_noise_density(rim_speed_mps))
     }
 
     pub(crate) fn validate(&self, path: &FieldPath) -> Check {

@@ -166,6 +166,18 @@ impl Physics {
         self.world.insert_collider(collider, Some(body))
     }
 
+    /// Adds every wall of a world file ([`Self::add_wall`] each).
+    pub fn add_walls(&mut self, walls: &[worlds::WallSegment]) {
+        for wall in walls {
+            self.add_wall(
+                Vector2::from(wall.start_m),
+                Vector2::from(wall.end_m),
+                wall.thickness_m,
+                wall.height_m,
+            );
+        }
+    }
+
     /// Adds a robot chassis: a dynamic round body that moves in the floor plane
     /// only (z translation and roll/pitch locked); its wheels are forces.
     pub fn add_robot(&mut self, pose: &PlanarState, shape: &ChassisShape) -> RigidBodyHandle {

@@ -119,14 +119,7 @@ impl Simulation {
         let dt_s = world.settings.physics_step_s;
         let mut physics = Physics::new(dt_s);
         physics.add_floor(FLOOR_HALF_EXTENT_M, world.floor.mu);
-        for wall in world.wall_segments() {
-            physics.add_wall(
-                Vector2::from(wall.start_m),
-                Vector2::from(wall.end_m),
-                wall.thickness_m,
-                wall.height_m,
-            );
-        }
+        physics.add_walls(&world.wall_segments());
         let robots = world
             .robots
             .iter()

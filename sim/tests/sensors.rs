@@ -428,14 +428,7 @@ fn scan_in_a_room_matches_back_to_the_true_pose() {
     let world = World::from_str(ROOM, "room.toml").unwrap();
     let mut physics = Physics::new(DT_S);
     physics.add_floor(50.0, 0.8);
-    for wall in world.wall_segments() {
-        physics.add_wall(
-            Vector2::from(wall.start_m),
-            Vector2::from(wall.end_m),
-            wall.thickness_m,
-            wall.height_m,
-        );
-    }
+    physics.add_walls(&world.wall_segments());
     let truth = pose(0.7, -0.4, 0.3);
     let robot = physics.add_robot(&truth, &LOW_CHASSIS);
     ready(&mut physics);

@@ -162,9 +162,9 @@ impl RobotEkfConfig {
     }
 }
 
-/// What an update did.
+/// What the robot EKF's LRF update (Eq. 4.32-4.34) did.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum UpdateOutcome {
+pub enum LrfUpdate {
     /// The measurement was fused; `nis` is its normalised innovation squared `y^T S^-1 y`.
     Applied {
         /// Normalised innovation squared (chi-square with 3 DOF for a consistent filter).
@@ -340,32 +340,29 @@ impl RobotEkf {
     }
 
     /// Update with the LRF pose `p^r` and its covariance `Q^r` (Eq. 4.26-4.28, the `p^r` block of
-    /// 4.32-4.34). Returns [`UpdateOutcome::Disabled`] when [`RobotEkfConfig::lrf_enabled`] is off.
+    /// 4.32-4.34). Returns [`LrfUpdate::Disabled`] when [`RobotEkfConfig::lrf_enabled`] is off.
     pub fn update_lrf(
         &mut self,
         lrf_pose: &Vector3<f64>,
         lrf_covariance: &Matrix3<f64>,
-    ) -> Result<UpdateOutcome, RobotsError> {
+    ) -> Result<LrfUpdate, RobotsError> {
         if !self.config.lrf_enabled {
-            return Ok(UpdateOutcome::Disabled);
+            return Ok(LrfUpdate::Disabled);
         }
         self.update_pose(lrf_pose, lrf_covariance, "lrf_covariance")
     }
 
     /// [`Self::update_lrf`] with a scan match's pose and covariance.
-    pub fn update_scan_match(&mut self, scan_match: &ScanMatch) -> Result<UpdateOutcome, RobotsError> {
+    pub fn update_scan_match(&mut self, scan_match: &ScanMatch) -> Result<LrfUpdate, RobotsError> {
         self.update_lrf(&scan_match.pose, &scan_match.covariance)
     }
 
     /// Update with the dead-reckoning pose `p^n` and the constant `Q^n` of Eq. (4.23) (the `p^n` block
-    /// of Eq. 4.32-4.34). Returns [`UpdateOutcome::Disabled`] unless
+    /// of Eq. 4.32-4.34). Returns [`LrfUpdate::Disabled`] unless
     /// [`RobotEkfConfig::fuse_odometry_pose`] is on; the module doc says why that is the default.
-    pub fn update_odometry_pose(
-        &mut self,
-        odometry_pose: &Vector3<f64>,
-    ) -> Result<UpdateOutcome, RobotsError> {
+    pub fn update_odometry_pose(&mut self, odometry_pose: &Vector3<f64>) -> Result<LrfUpdate, RobotsError> {
         if !self.config.fuse_odometry_pose {
-            return Ok(UpdateOutcome::Disabled);
+            return Ok(LrfUpdate::Disabled);
         }
         let q = self.odometry_pose_cov;
         self.update_pose(odometry_pose, &q, "odometry_pose_cov")
@@ -378,7 +375,7 @@ impl RobotEkf {
         z: &Vector3<f64>,
         q: &Matrix3<f64>,
         name: &str,
-    ) -> Result<UpdateOutcome, RobotsError> {
+    ) -> Result<LrfUpdate, RobotsError> {
         if !z.iter().all(|v| v.is_finite()) {
             return Err(RobotsError::invalid("measured pose", "must be finite"));
         }
@@ -398,7 +395,7 @@ impl RobotEkf {
             });
         }
         if nis > self.config.gate_chi2 {
-            return Ok(UpdateOutcome::Gated { nis });
+            return Ok(LrfUpdate::Gated { nis });
         }
         // K = Sigma S^-1 (C = I); S and Sigma are symmetric, so K^T = S^-1 Sigma.
         let gain = s_chol.solve(&self.covariance).transpose();
@@ -409,6 +406,6 @@ impl RobotEkf {
         pose.z = wrap_angle(pose.z);
         self.pose = pose;
         self.covariance = joseph;
-        Ok(UpdateOutcome::Applied { nis })
+        Ok(LrfUpdate::Applied { nis })
     }
 }

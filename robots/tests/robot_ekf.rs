@@ -4,9 +4,7 @@
 
 use nalgebra::{Matrix3, Vector3};
 use robots::RobotsError;
-use robots::robot_ekf::{
-    OdometryInput, OdometryModel, OdometryStep, RobotEkf, RobotEkfConfig, UpdateOutcome,
-};
+use robots::robot_ekf::{LrfUpdate, OdometryInput, OdometryModel, OdometryStep, RobotEkf, RobotEkfConfig};
 use robots::{EncoderParams, Odometry, OdometryNoise, OmniGeometry, UmbCorrection, wrap_angle};
 use std::f64::consts::PI;
 
@@ -123,11 +121,11 @@ fn square_drive_with_lrf_is_consistent_and_beats_odometry_after_10_min() {
             let mut z = truth + q_r_chol * rng.normal3();
             z.z = wrap_angle(z.z);
             match ekf.update_lrf(&z, &q_r).unwrap() {
-                UpdateOutcome::Applied { .. } => {}
-                UpdateOutcome::Gated { .. } => gated += 1,
-                UpdateOutcome::Disabled => panic!("LRF update disabled"),
+                LrfUpdate::Applied { .. } => {}
+                LrfUpdate::Gated { .. } => gated += 1,
+                LrfUpdate::Disabled => panic!("LRF update disabled"),
             }
-            assert_eq!(odo.update_lrf(&z, &q_r).unwrap(), UpdateOutcome::Disabled);
+            assert_eq!(odo.update_lrf(&z, &q_r).unwrap(), LrfUpdate::Disabled);
         }
         let e = error(&truth, &ekf.pose());
         let e_odo = error(&truth, &odo.pose());
@@ -229,7 +227,7 @@ fn update_across_pi_averages_on_the_circle() {
     let outcome = ekf.update_lrf(&Vector3::new(0.0, 0.0, -PI + 0.02), &cov).unwrap();
     let yaw = ekf.pose().z;
     println!("{outcome:?}, yaw {yaw}");
-    assert!(matches!(outcome, UpdateOutcome::Applied { .. }));
+    assert!(matches!(outcome, LrfUpdate::Applied { .. }));
     assert!(wrap_angle(yaw - PI).abs() < 1e-9, "yaw {yaw}, expected +-pi");
 }
 
@@ -251,7 +249,7 @@ fn covariance_grows_monotonically_with_lrf_disabled() {
             let outcome = ekf
                 .update_lrf(&Vector3::new(0.0, 0.0, 0.0), &Matrix3::identity())
                 .unwrap();
-            assert_eq!(outcome, UpdateOutcome::Disabled);
+            assert_eq!(outcome, LrfUpdate::Disabled);
             assert_eq!(
                 (ekf.pose(), ekf.covariance()),
                 before,
@@ -324,7 +322,7 @@ fn odometry_pose_update_is_off_by_default_and_uses_q_n_when_on() {
     let mut ekf = RobotEkf::with_covariance(RobotEkfConfig::default(), Vector3::zeros(), cov).unwrap();
     assert_eq!(
         ekf.update_odometry_pose(&Vector3::new(0.1, 0.0, 0.0)).unwrap(),
-        UpdateOutcome::Disabled
+        LrfUpdate::Disabled
     );
     assert_eq!(ekf.pose(), Vector3::zeros());
     let config = RobotEkfConfig {
@@ -349,7 +347,7 @@ fn outliers_are_gated_and_bad_covariances_rejected() {
     let small = Matrix3::from_diagonal(&Vector3::new(1e-4, 1e-4, 1e-4));
     let outcome = ekf.update_lrf(&Vector3::new(1.0, 0.0, 0.0), &small).unwrap();
     assert!(
-        matches!(outcome, UpdateOutcome::Gated { nis } if nis > 16.27),
+        matches!(outcome, LrfUpdate::Gated { nis } if nis > 16.27),
         "{outcome:?}"
     );
     assert_eq!((ekf.pose(), ekf.covariance()), before);
@@ -483,7 +481,7 @@ fn singular_lrf_covariance_is_fused_and_an_indefinite_one_refused() {
     let z = Vector3::new(1.01, 1.99, 0.31);
     let singular = Matrix3::from_diagonal(&Vector3::new(1e-4, 1e-4, 0.0));
     let outcome = ekf.update_lrf(&z, &singular).unwrap();
-    assert!(matches!(outcome, UpdateOutcome::Applied { .. }), "{outcome:?}");
+    assert!(matches!(outcome, LrfUpdate::Applied { .. }), "{outcome:?}");
     let after = ekf.covariance();
     println!(
         "yaw variance {:e} -> {:e}, yaw {}",

@@ -113,7 +113,7 @@ impl Perception {
             &robot.ekf.covariance(),
         ) {
             Ok(found) => match robot.update_scan_match(&found)? {
-                robots::robot_ekf::UpdateOutcome::Gated { .. } => unit.stats.gated += 1,
+                robots::robot_ekf::LrfUpdate::Gated { .. } => unit.stats.gated += 1,
                 _ => unit.stats.fused += 1,
             },
             Err(_) => unit.stats.rejected += 1,

@@ -13,7 +13,7 @@ use nalgebra::Matrix3;
 use nalgebra::{Vector2, Vector3};
 use rand_distr::{Distribution, Normal};
 use rapier3d::prelude::RigidBodyHandle;
-use robots::robot_ekf::{OdometryInput, OdometryModel, RobotEkf, UpdateOutcome};
+use robots::robot_ekf::{LrfUpdate, OdometryInput, OdometryModel, RobotEkf};
 use robots::scan_match::ScanMatch;
 use robots::{DcMotor, Encoder, Odometry, OmniKinematics, PathSpec, Pid, SegmentScript, counts_vector};
 use worlds::{EncoderSensor, Floor, RobotSpec, WheelContact};
@@ -305,7 +305,7 @@ impl RobotRig {
     }
 
     /// Fuses a map-based LRF pose (a scan match) into the robot's EKF.
-    pub fn update_scan_match(&mut self, scan_match: &ScanMatch) -> Result<UpdateOutcome, SimError> {
+    pub fn update_scan_match(&mut self, scan_match: &ScanMatch) -> Result<LrfUpdate, SimError> {
         self.ekf
             .update_scan_match(scan_match)
             .map_err(|e| SimError::Robot {

@@ -13,7 +13,7 @@
 use nalgebra::{Vector2, Vector3};
 use rand_distr::{Distribution, Normal};
 use rapier3d::prelude::RigidBodyHandle;
-use robots::robot_ekf::UpdateOutcome;
+use robots::robot_ekf::LrfUpdate;
 use robots::scan_match::ScanMatch;
 use robots::{DcMotor, Encoder, OmniKinematics, Reference, RobotLoop, RobotLoopConfig, SegmentScript};
 use worlds::{EncoderSensor, Floor, RobotSpec};
@@ -201,7 +201,7 @@ impl RobotRig {
     }
 
     /// Fuses a map-based LRF pose (a scan match) into the robot's EKF.
-    pub fn update_scan_match(&mut self, scan_match: &ScanMatch) -> Result<UpdateOutcome, SimError> {
+    pub fn update_scan_match(&mut self, scan_match: &ScanMatch) -> Result<LrfUpdate, SimError> {
         self.control
             .ekf
             .update_scan_match(scan_match)

@@ -65,7 +65,7 @@ impl Segment {
         let (s, c) = yaw_rad.sin_cos();
         let corner = |sx: f64, sy: f64| {
             let local = Vector2::new(sx * half_extents.x, sy * half_extents.y);
-            center + Vector2::new(c * local.x - s * local.y, s * local.x + c * local.y)
+            center + rotate((s, c), &local)
         };
         let (a, b, cc, d) = (
             corner(-1.0, -1.0),
@@ -254,6 +254,11 @@ impl ScanMatchConfig {
             ));
         }
         Ok(())
+    }
+
+    /// `range` if it is a return the matcher uses: finite and within `[min_range_m, max_range_m]`.
+    fn usable_range(&self, range: Option<f64>) -> Option<f64> {
+        range.filter(|r| r.is_finite() && *r >= self.min_range_m && *r <= self.max_range_m)
     }
 }
 
@@ -455,6 +460,21 @@ struct Normal {
     sum_w_c2: f64,
 }
 
+impl Normal {
+    /// The sums of no point.
+    fn zeros() -> Self {
+        Self {
+            h: Matrix3::zeros(),
+            g: Vector3::zeros(),
+            inliers: 0,
+            sum_w_r2: 0.0,
+            sum_r2: 0.0,
+            noise: Matrix3::zeros(),
+            sum_w_c2: 0.0,
+        }
+    }
+}
+
 /// Scan-to-map matcher for one robot's LRF: the prepared walls plus a reusable point buffer, so
 /// [`ScanMatcher::match_scan`] does not allocate once the buffer has grown to the scan size.
 #[derive(Debug, Clone)]
@@ -567,13 +587,11 @@ impl ScanMatcher {
             return self.match_scan(scan, seed);
         }
         // The farthest return from the robot origin, bounded by sensor offset + range.
-        let (min_r, max_r) = (self.config.min_range_m, self.config.max_range_m);
         let r_max = scan
             .ranges_m
             .iter()
-            .flatten()
-            .filter(|r| r.is_finite() && **r >= min_r && **r <= max_r)
-            .fold(0.0, |a: f64, r| a.max(*r))
+            .filter_map(|r| self.config.usable_range(*r))
+            .fold(0.0, |a: f64, r| a.max(r))
             + scan.sensor_in_robot.xy().norm();
         let reach = sigmas * ((vx + vy).sqrt() + r_max * vyaw.sqrt());
         let gate = reach.clamp(final_gate, initial_gate);
@@ -713,24 +731,16 @@ impl ScanMatcher {
             self.beam_trig
                 .push((scan.first_angle_rad + k as f64 * scan.angle_increment_rad).sin_cos());
         }
-        let (min_r, max_r) = (self.config.min_range_m, self.config.max_range_m);
-        let (s_sin, s_cos) = scan.sensor_in_robot.z.sin_cos();
+        let sensor_trig = scan.sensor_in_robot.z.sin_cos();
         let sensor_xy = scan.sensor_in_robot.xy();
         self.sensor_xy_in_robot = sensor_xy;
         self.points_in_robot.clear();
-        for (range, &(b_sin, b_cos)) in scan.ranges_m.iter().zip(&self.beam_trig) {
-            let Some(r) = *range else { continue };
-            if !(r.is_finite() && r >= min_r && r <= max_r) {
+        for (range, &beam_trig) in scan.ranges_m.iter().zip(&self.beam_trig) {
+            let Some(r) = self.config.usable_range(*range) else {
                 continue;
-            }
-            let p_sensor = Vector2::new(r * b_cos, r * b_sin);
-            self.points_in_robot.push(
-                sensor_xy
-                    + Vector2::new(
-                        s_cos * p_sensor.x - s_sin * p_sensor.y,
-                        s_sin * p_sensor.x + s_cos * p_sensor.y,
-                    ),
-            );
+            };
+            self.points_in_robot
+                .push(return_in_robot(sensor_xy, sensor_trig, r, beam_trig));
         }
     }
 
@@ -746,13 +756,12 @@ impl ScanMatcher {
         if self.reference {
             return self.count_see_through_reference(pose, margin);
         }
-        let (sin, cos) = pose.z.sin_cos();
-        let rotate = |p: &Vector2<f64>| Vector2::new(cos * p.x - sin * p.y, sin * p.x + cos * p.y);
-        let origin = pose.xy() + rotate(&self.sensor_xy_in_robot);
+        let trig = pose.z.sin_cos();
+        let origin = pose.xy() + rotate(trig, &self.sensor_xy_in_robot);
         self.rays.clear();
         let mut reach: f64 = 0.0;
         for p in &self.points_in_robot {
-            let ray = pose.xy() + rotate(p) - origin;
+            let ray = pose.xy() + rotate(trig, p) - origin;
             reach = reach.max(ray.x.abs()).max(ray.y.abs());
             self.rays.push(ray);
         }
@@ -771,12 +780,9 @@ impl ScanMatcher {
         }
         let mut count = 0;
         for ray in &self.rays {
-            let length = ray.norm();
-            if length <= margin {
+            let Some(limit) = see_through_limit(ray, margin) else {
                 continue;
-            }
-            let limit = 1.0 - margin / length;
-            // Along `ray`, t = 1 is the return.
+            };
             let blocked = self.ray_constants.iter().any(|c| {
                 c.may_hit(ray, limit)
                     && self.segments.get(c.index).is_some_and(|s| {
@@ -801,36 +807,45 @@ impl ScanMatcher {
             return self.accumulate_reference(pose, gate, noise);
         }
         let lookup = self.grid.lookup(gate);
-        let (sin, cos) = pose.z.sin_cos();
-        let t = pose.xy();
-        let huber_k = self.config.huber_k_m;
-        let gate_sq = gate * gate;
-        let sensor = self.sensor_xy_in_robot;
-        let mut out = Normal {
-            h: Matrix3::zeros(),
-            g: Vector3::zeros(),
-            inliers: 0,
-            sum_w_r2: 0.0,
-            sum_r2: 0.0,
-            noise: Matrix3::zeros(),
-            sum_w_c2: 0.0,
-        };
-        for p in &self.points_in_robot {
-            // Rotated point (world frame, relative to the robot origin) and world point.
-            let rp = Vector2::new(cos * p.x - sin * p.y, sin * p.x + cos * p.y);
-            let q = rp + t;
+        self.accumulate_with(pose, gate, noise, |q, gate_sq| {
             let mut best_sq = gate_sq;
             let mut best: Option<(f64, Vector2<f64>)> = None;
-            for &id in lookup.near(&q) {
+            for &id in lookup.near(q) {
                 let Some(s) = self.segments.get(id as usize) else {
                     continue;
                 };
-                if let Some((d_sq, residual, u)) = s.closer_than(&q, best_sq) {
+                if let Some((d_sq, residual, u)) = s.closer_than(q, best_sq) {
                     best_sq = d_sq;
                     best = Some((residual, u));
                 }
             }
-            let Some((r, u)) = best else { continue };
+            best
+        })
+    }
+
+    /// The association pass of [`Self::accumulate`] with the nearest-segment search given:
+    /// `nearest(q, gate_sq)` is the residual and its unit gradient at the segment nearest to the
+    /// world point `q` within `sqrt(gate_sq)` of it, `None` for an outlier.
+    fn accumulate_with(
+        &self,
+        pose: &Vector3<f64>,
+        gate: f64,
+        noise: bool,
+        mut nearest: impl FnMut(&Vector2<f64>, f64) -> Option<(f64, Vector2<f64>)>,
+    ) -> Normal {
+        let trig = pose.z.sin_cos();
+        let t = pose.xy();
+        let huber_k = self.config.huber_k_m;
+        let gate_sq = gate * gate;
+        let sensor = self.sensor_xy_in_robot;
+        let mut out = Normal::zeros();
+        for p in &self.points_in_robot {
+            // Rotated point (world frame, relative to the robot origin) and world point.
+            let rp = rotate(trig, p);
+            let q = rp + t;
+            let Some((r, u)) = nearest(&q, gate_sq) else {
+                continue;
+            };
             let j = Vector3::new(u.x, u.y, u.x * -rp.y + u.y * rp.x);
             let w = if r.abs() <= huber_k {
                 1.0
@@ -845,8 +860,7 @@ impl ScanMatcher {
             if noise {
                 // The beam in the world frame; the residual moves by cos(incidence) per metre
                 // of range error along it.
-                let b = p - sensor;
-                let beam = Vector2::new(cos * b.x - sin * b.y, sin * b.x + cos * b.y);
+                let beam = rotate(trig, &(p - sensor));
                 let beam_sq = beam.norm_squared();
                 let c2 = if beam_sq > 0.0 {
                     u.dot(&beam).powi(2) / beam_sq
@@ -858,6 +872,38 @@ impl ScanMatcher {
             }
         }
         out
+    }
+}
+
+/// `p` turned by the angle whose `(sin, cos)` is `trig`.
+#[inline(always)]
+fn rotate((sin, cos): (f64, f64), p: &Vector2<f64>) -> Vector2<f64> {
+    Vector2::new(cos * p.x - sin * p.y, sin * p.x + cos * p.y)
+}
+
+/// The end point in the robot frame of a return at range `r` along a beam whose angle in the
+/// sensor frame has `(sin, cos)` `beam_trig`, from a sensor at `sensor_xy` turned by the angle
+/// whose `(sin, cos)` is `sensor_trig`.
+#[inline(always)]
+fn return_in_robot(
+    sensor_xy: Vector2<f64>,
+    sensor_trig: (f64, f64),
+    r: f64,
+    (b_sin, b_cos): (f64, f64),
+) -> Vector2<f64> {
+    sensor_xy + rotate(sensor_trig, &Vector2::new(r * b_cos, r * b_sin))
+}
+
+/// A wall crossing `ray` (from the sensor, `t = 1` at the return) at a ray parameter below this
+/// lies more than `margin` before the return; `None` for a ray no longer than `margin`, which the
+/// see-through test does not count.
+#[inline(always)]
+fn see_through_limit(ray: &Vector2<f64>, margin: f64) -> Option<f64> {
+    let length = ray.norm();
+    if length <= margin {
+        None
+    } else {
+        Some(1.0 - margin / length)
     }
 }
 

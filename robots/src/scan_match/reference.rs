@@ -1,8 +1,11 @@
 //! The scan matcher's passes as first written, searching every segment for every beam: the
-//! reference that `tests.rs` holds the grid-based passes to, bit for bit.
+//! reference that `tests.rs` holds the grid-based passes to, bit for bit. Both share what does
+//! not depend on the search (the beam geometry, the sums of [`ScanMatcher::accumulate_with`]);
+//! what the fast passes change (the cached beam angles, the grid, the ray screening) is
+//! written here in full.
 
-use super::{LrfScan, Normal, ScanMatcher, Segment};
-use nalgebra::{Matrix3, Vector2, Vector3};
+use super::{LrfScan, Normal, ScanMatcher, Segment, return_in_robot, rotate, see_through_limit};
+use nalgebra::{Vector2, Vector3};
 
 impl ScanMatcher {
     /// Tests only: this matcher with the brute-force passes of this file.
@@ -13,43 +16,31 @@ impl ScanMatcher {
 
     /// Fills the scratch buffer with the valid beam end points in the robot frame.
     pub(super) fn collect_points_reference(&mut self, scan: &LrfScan<'_>) {
-        let (min_r, max_r) = (self.config.min_range_m, self.config.max_range_m);
-        let (s_sin, s_cos) = scan.sensor_in_robot.z.sin_cos();
+        let sensor_trig = scan.sensor_in_robot.z.sin_cos();
         let sensor_xy = scan.sensor_in_robot.xy();
         self.sensor_xy_in_robot = sensor_xy;
         self.points_in_robot.clear();
         for (k, range) in scan.ranges_m.iter().enumerate() {
-            let Some(r) = *range else { continue };
-            if !(r.is_finite() && r >= min_r && r <= max_r) {
+            let Some(r) = self.config.usable_range(*range) else {
                 continue;
-            }
-            let (b_sin, b_cos) = (scan.first_angle_rad + k as f64 * scan.angle_increment_rad).sin_cos();
-            let p_sensor = Vector2::new(r * b_cos, r * b_sin);
-            self.points_in_robot.push(
-                sensor_xy
-                    + Vector2::new(
-                        s_cos * p_sensor.x - s_sin * p_sensor.y,
-                        s_sin * p_sensor.x + s_cos * p_sensor.y,
-                    ),
-            );
+            };
+            let beam_trig = (scan.first_angle_rad + k as f64 * scan.angle_increment_rad).sin_cos();
+            self.points_in_robot
+                .push(return_in_robot(sensor_xy, sensor_trig, r, beam_trig));
         }
     }
 
     /// Number of returns whose beam, cast from the sensor at `pose`, crosses a wall more than `margin`
     /// before reaching the return.
     pub(super) fn count_see_through_reference(&self, pose: &Vector3<f64>, margin: f64) -> usize {
-        let (sin, cos) = pose.z.sin_cos();
-        let rotate = |p: &Vector2<f64>| Vector2::new(cos * p.x - sin * p.y, sin * p.x + cos * p.y);
-        let origin = pose.xy() + rotate(&self.sensor_xy_in_robot);
+        let trig = pose.z.sin_cos();
+        let origin = pose.xy() + rotate(trig, &self.sensor_xy_in_robot);
         let mut count = 0;
         for p in &self.points_in_robot {
-            let ray = pose.xy() + rotate(p) - origin;
-            let length = ray.norm();
-            if length <= margin {
+            let ray = pose.xy() + rotate(trig, p) - origin;
+            let Some(limit) = see_through_limit(&ray, margin) else {
                 continue;
-            }
-            let limit = 1.0 - margin / length;
-            // Along `ray`, t = 1 is the return.
+            };
             let blocked = self.segments.iter().any(|s| {
                 Segment::new(s.start, s.end)
                     .ray_hit(&origin, &ray)
@@ -63,24 +54,7 @@ impl ScanMatcher {
     /// One association pass at `pose`: each point goes to its nearest segment if within `gate`;
     /// returns the Huber-weighted normal equations of the point-to-segment residuals.
     pub(super) fn accumulate_reference(&self, pose: &Vector3<f64>, gate: f64, noise: bool) -> Normal {
-        let (sin, cos) = pose.z.sin_cos();
-        let t = pose.xy();
-        let huber_k = self.config.huber_k_m;
-        let gate_sq = gate * gate;
-        let sensor = self.sensor_xy_in_robot;
-        let mut out = Normal {
-            h: Matrix3::zeros(),
-            g: Vector3::zeros(),
-            inliers: 0,
-            sum_w_r2: 0.0,
-            sum_r2: 0.0,
-            noise: Matrix3::zeros(),
-            sum_w_c2: 0.0,
-        };
-        for p in &self.points_in_robot {
-            // Rotated point (world frame, relative to the robot origin) and world point.
-            let rp = Vector2::new(cos * p.x - sin * p.y, sin * p.x + cos * p.y);
-            let q = rp + t;
+        self.accumulate_with(pose, gate, noise, |q, gate_sq| {
             let mut best_sq = gate_sq;
             let mut best: Option<(f64, Vector2<f64>)> = None;
             for s in &self.segments {
@@ -111,33 +85,7 @@ impl ScanMatcher {
                     best = Some((residual, u));
                 }
             }
-            let Some((r, u)) = best else { continue };
-            let j = Vector3::new(u.x, u.y, u.x * -rp.y + u.y * rp.x);
-            let w = if r.abs() <= huber_k {
-                1.0
-            } else {
-                huber_k / r.abs()
-            };
-            out.h += (w * j) * j.transpose();
-            out.g += (w * r) * j;
-            out.inliers += 1;
-            out.sum_w_r2 += w * r * r;
-            out.sum_r2 += r * r;
-            if noise {
-                // The beam in the world frame; the residual moves by cos(incidence) per metre
-                // of range error along it.
-                let b = p - sensor;
-                let beam = Vector2::new(cos * b.x - sin * b.y, sin * b.x + cos * b.y);
-                let beam_sq = beam.norm_squared();
-                let c2 = if beam_sq > 0.0 {
-                    u.dot(&beam).powi(2) / beam_sq
-                } else {
-                    1.0
-                };
-                out.noise += (w * w * c2 * j) * j.transpose();
-                out.sum_w_c2 += w * c2;
-            }
-        }
-        out
+            best
+        })
     }
 }

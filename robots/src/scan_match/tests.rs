@@ -84,6 +84,17 @@ fn ranges(
         .collect()
 }
 
+/// The scan of `ranges` from the test scanner (beams from `FIRST_ANGLE`, `INCREMENT` apart) at
+/// `sensor` in the robot frame.
+fn scan(ranges: &[Option<f64>], sensor: Vector3<f64>) -> LrfScan<'_> {
+    LrfScan {
+        first_angle_rad: FIRST_ANGLE,
+        angle_increment_rad: INCREMENT,
+        ranges_m: ranges,
+        sensor_in_robot: sensor,
+    }
+}
+
 /// Both matchers on one map and config.
 fn pair(config: ScanMatchConfig, walls: &[Segment]) -> (ScanMatcher, ScanMatcher) {
     let fast = ScanMatcher::new(config, walls).unwrap();
@@ -193,12 +204,7 @@ proptest! {
         let walls = case.walls();
         let (mut fast, mut reference) = pair(case.config(), &walls);
         let ranges = case.ranges(&walls);
-        let scan = LrfScan {
-            first_angle_rad: FIRST_ANGLE,
-            angle_increment_rad: INCREMENT,
-            ranges_m: &ranges,
-            sensor_in_robot: case.sensor,
-        };
+        let scan = scan(&ranges, case.sensor);
         let seed = case.truth + case.seed_offset;
         same(&fast.match_scan(&scan, &seed), &reference.match_scan(&scan, &seed))?;
         let near_seed = case.truth + 0.05 * case.seed_offset;
@@ -221,12 +227,7 @@ proptest! {
         let walls = case.walls();
         let (mut fast, mut reference) = pair(case.config(), &walls);
         let ranges = case.ranges(&walls);
-        let scan = LrfScan {
-            first_angle_rad: FIRST_ANGLE,
-            angle_increment_rad: INCREMENT,
-            ranges_m: &ranges,
-            sensor_in_robot: case.sensor,
-        };
+        let scan = scan(&ranges, case.sensor);
         fast.collect_points(&scan);
         reference.collect_points(&scan);
         same(&fast.points_in_robot, &reference.points_in_robot)?;
@@ -311,12 +312,7 @@ fn huge_map_falls_back_to_every_segment() {
     let truth = Vector3::new(0.5, 0.1, 0.2);
     let sensor = Vector3::zeros();
     let ranges = ranges(&walls, &truth, &sensor, 0.005, &mut SplitMix(3));
-    let scan = LrfScan {
-        first_angle_rad: FIRST_ANGLE,
-        angle_increment_rad: INCREMENT,
-        ranges_m: &ranges,
-        sensor_in_robot: sensor,
-    };
+    let scan = scan(&ranges, sensor);
     let seed = truth + Vector3::new(0.05, -0.05, 0.02);
     let (a, b) = (fast.match_scan(&scan, &seed), reference.match_scan(&scan, &seed));
     assert_eq!(format!("{a:?}"), format!("{b:?}"));

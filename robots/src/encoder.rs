@@ -1,6 +1,7 @@
 //! Wheel encoders: counts to wheel rotation to rim distance (Eq. 4.3-4.4).
 
 use crate::RobotsError;
+use crate::check;
 
 /// Encoder on the motor shaft behind a gear drive (Eq. 4.3).
 ///
@@ -30,13 +31,7 @@ impl EncoderParams {
         if self.counts_per_rev == 0 {
             return Err(RobotsError::invalid("counts_per_rev", "must be > 0"));
         }
-        if !(self.gear_ratio.is_finite() && self.gear_ratio > 0.0) {
-            return Err(RobotsError::invalid(
-                "gear_ratio",
-                format!("must be finite and > 0, got {}", self.gear_ratio),
-            ));
-        }
-        Ok(())
+        check::positive("gear_ratio", self.gear_ratio)
     }
 
     /// Encoder counts per wheel revolution, `n C_e`.
@@ -56,9 +51,7 @@ impl EncoderParams {
 
     /// Wheel speed [rad/s] measured from a count increment over `dt_s` (what the 100 Hz loop feeds its PID).
     pub fn wheel_speed_rad_s(&self, delta_counts: i64, dt_s: f64) -> Result<f64, RobotsError> {
-        if !(dt_s.is_finite() && dt_s > 0.0) {
-            return Err(RobotsError::InvalidTimeStep { dt_s });
-        }
+        check::time_step(dt_s)?;
         // Count increments are far below 2^53: exact.
         Ok(delta_counts as f64 * self.wheel_rad_per_count() / dt_s)
     }

@@ -7,6 +7,8 @@
 //! `theta = [0, 2pi/3, 4pi/3]` and equal arms `b_i = L`, the inverse of this map is exactly G of Eq. (4.8).
 
 use crate::RobotsError;
+use crate::check::{self, positive};
+use crate::odometry::{TABLE_4_1_C_UMB, TABLE_4_1_E_B};
 use nalgebra::{Matrix3, Vector3};
 use std::f64::consts::PI;
 
@@ -48,17 +50,6 @@ impl OmniGeometry {
     }
 }
 
-fn positive(field: &str, value: f64) -> Result<(), RobotsError> {
-    if value.is_finite() && value > 0.0 {
-        Ok(())
-    } else {
-        Err(RobotsError::invalid(
-            field,
-            format!("must be finite and > 0, got {value}"),
-        ))
-    }
-}
-
 impl Default for OmniGeometry {
     fn default() -> Self {
         Self {
@@ -90,8 +81,8 @@ pub struct WheelDeviations {
 impl Default for WheelDeviations {
     fn default() -> Self {
         Self {
-            diameter_factor: [1.01378, 1.01060, 1.00719],
-            arm_factor: [1.00056, 0.99883, 0.99605],
+            diameter_factor: TABLE_4_1_C_UMB,
+            arm_factor: TABLE_4_1_E_B,
         }
     }
 }
@@ -107,20 +98,13 @@ impl WheelDeviations {
 
     /// Checks that every factor is finite and within `(0.5, 2)`.
     pub fn validate(&self) -> Result<(), RobotsError> {
-        for (name, arr) in [
-            ("diameter_factor", &self.diameter_factor),
-            ("arm_factor", &self.arm_factor),
-        ] {
-            for (i, f) in arr.iter().enumerate() {
-                if !(f.is_finite() && *f > 0.5 && *f < 2.0) {
-                    return Err(RobotsError::invalid(
-                        format!("{name}[{i}]"),
-                        format!("must be a finite factor in (0.5, 2), got {f}"),
-                    ));
-                }
-            }
-        }
-        Ok(())
+        check::each(
+            &[
+                ("diameter_factor", &self.diameter_factor),
+                ("arm_factor", &self.arm_factor),
+            ],
+            check::factor,
+        )
     }
 }
 

@@ -2,6 +2,7 @@
 //! encoders, odometry with UMB correction, wheel PID and DC motor, UMB calibration, the quadrotor
 //! and its cascaded controller, and the reference paths (thesis Ch. 4.1, App. B).
 
+mod check;
 mod drive;
 mod encoder;
 mod error;

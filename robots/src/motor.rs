@@ -1,6 +1,7 @@
 //! Brushed DC motor behind a gearbox: voltage and wheel speed to wheel torque.
 
 use crate::RobotsError;
+use crate::check;
 
 /// Brushed DC motor constants, on the motor side of the gearbox.
 ///
@@ -52,12 +53,7 @@ impl MotorParams {
             ("resistance_ohm", self.resistance_ohm),
             ("max_voltage_v", self.max_voltage_v),
         ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(RobotsError::invalid(
-                    name,
-                    format!("must be finite and > 0, got {v}"),
-                ));
-            }
+            check::positive(name, v)?;
         }
         for (name, v) in [
             ("inductance_h", self.inductance_h),
@@ -67,12 +63,7 @@ impl MotorParams {
                 self.viscous_friction_nm_s_per_rad,
             ),
         ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(RobotsError::invalid(
-                    name,
-                    format!("must be finite and >= 0, got {v}"),
-                ));
-            }
+            check::non_negative(name, v)?;
         }
         Ok(())
     }
@@ -94,12 +85,7 @@ impl DcMotor {
     /// A motor at rest behind a `gear_ratio` gearbox (use [`crate::EncoderParams::gear_ratio`]).
     pub fn new(params: MotorParams, gear_ratio: f64) -> Result<Self, RobotsError> {
         params.validate()?;
-        if !(gear_ratio.is_finite() && gear_ratio > 0.0) {
-            return Err(RobotsError::invalid(
-                "gear_ratio",
-                format!("must be finite and > 0, got {gear_ratio}"),
-            ));
-        }
+        check::positive("gear_ratio", gear_ratio)?;
         Ok(Self {
             params,
             gear_ratio,
@@ -146,9 +132,7 @@ impl DcMotor {
     /// Advances the armature current over `dt_s` with voltage and wheel speed held (exact
     /// exponential, stable for any step) and returns the mean wheel torque over the step [N m].
     pub fn step(&mut self, voltage_v: f64, wheel_speed_rad_s: f64, dt_s: f64) -> Result<f64, RobotsError> {
-        if !(dt_s.is_finite() && dt_s > 0.0) {
-            return Err(RobotsError::InvalidTimeStep { dt_s });
-        }
+        check::time_step(dt_s)?;
         if !(voltage_v.is_finite() && wheel_speed_rad_s.is_finite()) {
             return Err(RobotsError::invalid(
                 "voltage_v",

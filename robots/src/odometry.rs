@@ -1,8 +1,15 @@
 //! Odometry g^p of the omni robot with UMB correction (Eq. 4.18-4.21), its Jacobians (App. B) and noise model (4.22-4.23).
 
+use crate::check;
 use crate::kinematics::{rotation_b, rotation_b_dpsi};
 use crate::{EncoderParams, OmniGeometry, OmniKinematics, RobotsError};
 use nalgebra::{Matrix3, Vector3};
+
+/// Table 4.1's wheel-diameter correction factors `c_UMB`, wheels 1, 2, 3.
+pub(crate) const TABLE_4_1_C_UMB: [f64; 3] = [1.01378, 1.01060, 1.00719];
+
+/// Table 4.1's wheelbase (arm) correction factors `E_b`, wheels 1, 2, 3.
+pub(crate) const TABLE_4_1_E_B: [f64; 3] = [1.00056, 0.99883, 0.99605];
 
 /// The UMB correction a robot's odometry applies (Eq. 4.18-4.20, Table 4.1).
 ///
@@ -21,8 +28,8 @@ pub struct UmbCorrection {
 impl Default for UmbCorrection {
     fn default() -> Self {
         Self {
-            c_umb: [1.01378, 1.01060, 1.00719],
-            e_b: [1.00056, 0.99883, 0.99605],
+            c_umb: TABLE_4_1_C_UMB,
+            e_b: TABLE_4_1_E_B,
         }
     }
 }
@@ -30,17 +37,7 @@ impl Default for UmbCorrection {
 impl UmbCorrection {
     /// Checks every factor is finite and within `(0.5, 2)`.
     pub fn validate(&self) -> Result<(), RobotsError> {
-        for (name, arr) in [("c_umb", &self.c_umb), ("e_b", &self.e_b)] {
-            for (i, f) in arr.iter().enumerate() {
-                if !(f.is_finite() && *f > 0.5 && *f < 2.0) {
-                    return Err(RobotsError::invalid(
-                        format!("{name}[{i}]"),
-                        format!("must be a finite factor in (0.5, 2), got {f}"),
-                    ));
-                }
-            }
-        }
-        Ok(())
+        check::each(&[("c_umb", &self.c_umb), ("e_b", &self.e_b)], check::factor)
     }
 
     /// No correction (all factors 1).
@@ -81,17 +78,10 @@ impl Default for OdometryNoise {
 impl OdometryNoise {
     /// Checks every sigma is finite and non-negative.
     pub fn validate(&self) -> Result<(), RobotsError> {
-        for (name, arr) in [("sigma_r", &self.sigma_r), ("sigma_q", &self.sigma_q)] {
-            for (i, v) in arr.iter().enumerate() {
-                if !(v.is_finite() && *v >= 0.0) {
-                    return Err(RobotsError::invalid(
-                        format!("{name}[{i}]"),
-                        format!("must be finite and >= 0, got {v}"),
-                    ));
-                }
-            }
-        }
-        Ok(())
+        check::each(
+            &[("sigma_r", &self.sigma_r), ("sigma_q", &self.sigma_q)],
+            check::non_negative,
+        )
     }
 
     /// `R^n = diag(sigma_R^2)`: covariance of the three measured rim speeds [(m/s)^2].
@@ -219,9 +209,7 @@ impl Odometry {
         delta_counts: &Vector3<f64>,
         dt_s: f64,
     ) -> Result<Matrix3<f64>, RobotsError> {
-        if !(dt_s.is_finite() && dt_s > 0.0) {
-            return Err(RobotsError::InvalidTimeStep { dt_s });
-        }
+        check::time_step(dt_s)?;
         Ok(self.jacobian_rim_increments(pose, delta_counts) * dt_s)
     }
 }

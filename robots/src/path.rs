@@ -12,6 +12,7 @@
 //! commanded velocity, Eq. 5.2).
 
 use crate::RobotsError;
+use crate::check::{finite, non_negative, positive};
 use nalgebra::Vector3;
 use std::f64::consts::TAU;
 
@@ -197,28 +198,6 @@ impl Timing {
 /// Position, velocity and acceleration at time `t` after the start.
 type Motion = (Vector3<f64>, Vector3<f64>, Vector3<f64>);
 
-fn finite(field: &str, value: f64) -> Result<(), RobotsError> {
-    if value.is_finite() {
-        Ok(())
-    } else {
-        Err(RobotsError::invalid(
-            field,
-            format!("must be finite, got {value}"),
-        ))
-    }
-}
-
-fn positive(field: &str, value: f64) -> Result<(), RobotsError> {
-    if value.is_finite() && value > 0.0 {
-        Ok(())
-    } else {
-        Err(RobotsError::invalid(
-            field,
-            format!("must be finite and > 0, got {value}"),
-        ))
-    }
-}
-
 fn finite_point(field: &str, p: &[f64; 3]) -> Result<(), RobotsError> {
     if p.iter().all(|v| v.is_finite()) {
         Ok(())
@@ -334,12 +313,7 @@ impl PathSpec {
 
     fn validate_timing(&self) -> Result<(), RobotsError> {
         let t = self.timing();
-        if !(t.start_time_s.is_finite() && t.start_time_s >= 0.0) {
-            return Err(RobotsError::invalid(
-                "start_time_s",
-                format!("must be finite and >= 0, got {}", t.start_time_s),
-            ));
-        }
+        non_negative("start_time_s", t.start_time_s)?;
         finite("heading_rad", t.heading_rad)?;
         finite("yaw_rate_rad_s", t.yaw_rate_rad_s)?;
         if let Some(a) = t.accel_mps2 {

@@ -1,6 +1,7 @@
 //! Discrete PID controller with output saturation and anti-windup, used as the 100 Hz wheel-speed loop (Fig. 4.4).
 
 use crate::RobotsError;
+use crate::check;
 
 /// Gains and limits of a [`Pid`].
 ///
@@ -38,23 +39,13 @@ impl PidGains {
     /// Checks gains are finite and non-negative and limits positive.
     pub fn validate(&self) -> Result<(), RobotsError> {
         for (name, v) in [("kp", self.kp), ("ki", self.ki), ("kd", self.kd)] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(RobotsError::invalid(
-                    name,
-                    format!("must be finite and >= 0, got {v}"),
-                ));
-            }
+            check::non_negative(name, v)?;
         }
         for (name, v) in [
             ("output_limit", self.output_limit),
             ("integral_limit", self.integral_limit),
         ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(RobotsError::invalid(
-                    name,
-                    format!("must be finite and > 0, got {v}"),
-                ));
-            }
+            check::positive(name, v)?;
         }
         Ok(())
     }
@@ -101,9 +92,7 @@ impl Pid {
 
     /// One control period of `dt_s`: the saturated output for this setpoint and measurement.
     pub fn update(&mut self, setpoint: f64, measurement: f64, dt_s: f64) -> Result<f64, RobotsError> {
-        if !(dt_s.is_finite() && dt_s > 0.0) {
-            return Err(RobotsError::InvalidTimeStep { dt_s });
-        }
+        check::time_step(dt_s)?;
         if !(setpoint.is_finite() && measurement.is_finite()) {
             return Err(RobotsError::invalid(
                 "measurement",

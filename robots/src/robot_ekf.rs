@@ -35,6 +35,7 @@
 //! scan matched, call [`RobotEkf::update_scan_match`]. Read [`RobotEkf::pose`],
 //! [`RobotEkf::covariance`] and [`RobotEkf::position_covariance_xyz`].
 
+use crate::check;
 use crate::scan_match::ScanMatch;
 use crate::units::wrap_angle;
 use crate::{Odometry, OdometryNoise, RobotsError};
@@ -138,20 +139,14 @@ impl RobotEkfConfig {
 
     /// Checks that all sigmas are finite and positive and the gate is positive (may be infinite).
     pub fn validate(&self) -> Result<(), RobotsError> {
-        for (name, arr) in [
-            ("wheel_speed_sigma_mps", &self.wheel_speed_sigma_mps),
-            ("odometry_pose_sigma", &self.odometry_pose_sigma),
-            ("initial_pose_sigma", &self.initial_pose_sigma),
-        ] {
-            for (i, s) in arr.iter().enumerate() {
-                if !(s.is_finite() && *s > 0.0) {
-                    return Err(RobotsError::invalid(
-                        format!("{name}[{i}]"),
-                        format!("must be finite and > 0, got {s}"),
-                    ));
-                }
-            }
-        }
+        check::each(
+            &[
+                ("wheel_speed_sigma_mps", &self.wheel_speed_sigma_mps),
+                ("odometry_pose_sigma", &self.odometry_pose_sigma),
+                ("initial_pose_sigma", &self.initial_pose_sigma),
+            ],
+            check::positive,
+        )?;
         if self.gate_chi2.is_nan() || self.gate_chi2 <= 0.0 {
             return Err(RobotsError::invalid(
                 "gate_chi2",

@@ -14,6 +14,7 @@
 //! (see [`ScanMatchConfig::prior_sigma_xy_m`]).
 
 use crate::RobotsError;
+use crate::check;
 use crate::units::wrap_angle;
 use nalgebra::{Matrix3, Vector2, Vector3};
 use segment_grid::SegmentGrid;
@@ -205,12 +206,7 @@ impl ScanMatchConfig {
             ("seed_gate_sigmas", self.seed_gate_sigmas),
         ];
         for (field, value) in positive {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(RobotsError::invalid(
-                    field,
-                    format!("must be finite and > 0, got {value}"),
-                ));
-            }
+            check::positive(field, value)?;
         }
         if !(self.min_range_m.is_finite() && self.min_range_m >= 0.0 && self.min_range_m < self.max_range_m) {
             return Err(RobotsError::invalid(

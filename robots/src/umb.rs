@@ -339,16 +339,22 @@ pub fn calibrate_umb(geometry: &OmniGeometry, m: &UmbMeasurements) -> Result<Umb
         c_umb: c.into(),
         e_b: a.into(),
     };
-    correction
-        .validate()
-        .map_err(|e| RobotsError::DegenerateCalibration {
-            message: format!("calibration result out of range: {e}"),
-        })?;
+    validate_result(&correction)?;
     Ok(UmbCalibration {
         correction,
         first_order: measured.correction.clone(),
         ..measured
     })
+}
+
+/// [`UmbCorrection::validate`] of a calibration's result, whose failure means the runs were
+/// degenerate.
+fn validate_result(correction: &UmbCorrection) -> Result<(), RobotsError> {
+    correction
+        .validate()
+        .map_err(|e| RobotsError::DegenerateCalibration {
+            message: format!("calibration result out of range: {e}"),
+        })
 }
 
 /// The first-order three-wheel UMB inverse.
@@ -418,11 +424,7 @@ fn first_order(geometry: &OmniGeometry, m: &UmbMeasurements) -> Result<UmbCalibr
         c_umb: [k[0], k[1], k[2]],
         e_b: [a[0], a[1], a[2]],
     };
-    correction
-        .validate()
-        .map_err(|e| RobotsError::DegenerateCalibration {
-            message: format!("calibration result out of range: {e}"),
-        })?;
+    validate_result(&correction)?;
     Ok(UmbCalibration {
         first_order: correction.clone(),
         correction,

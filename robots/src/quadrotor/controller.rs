@@ -1,6 +1,7 @@
 //! Cascaded quadrotor controller: position -> velocity -> attitude -> body rates -> rotor speeds.
 
 use super::model::{Mixer, QuadrotorParams};
+use crate::check;
 use crate::units::GRAVITY_MPS2;
 use crate::{PathSample, RobotsError};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3, Vector4};
@@ -60,18 +61,14 @@ impl QuadrotorGains {
             ("rate_kp_per_s", self.rate_kp_per_s, true),
         ];
         for (name, t, strictly) in triples {
-            for (i, v) in t.iter().enumerate() {
-                let ok = v.is_finite() && if strictly { *v > 0.0 } else { *v >= 0.0 };
-                if !ok {
-                    return Err(RobotsError::invalid(
-                        format!("{name}[{i}]"),
-                        format!(
-                            "must be finite and {}, got {v}",
-                            if strictly { "> 0" } else { ">= 0" }
-                        ),
-                    ));
-                }
-            }
+            check::each(
+                &[(name, &t)],
+                if strictly {
+                    check::positive
+                } else {
+                    check::non_negative
+                },
+            )?;
         }
         let limits = [
             ("velocity_integral_limit_mps2", self.velocity_integral_limit_mps2),
@@ -80,12 +77,7 @@ impl QuadrotorGains {
             ("max_body_rate_rad_s", self.max_body_rate_rad_s),
         ];
         for (name, v) in limits {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(RobotsError::invalid(
-                    name,
-                    format!("must be finite and > 0, got {v}"),
-                ));
-            }
+            check::positive(name, v)?;
         }
         if !(self.max_tilt_rad.is_finite() && self.max_tilt_rad > 0.0 && self.max_tilt_rad < 1.4) {
             return Err(RobotsError::invalid(
@@ -319,9 +311,7 @@ impl QuadrotorController {
         setpoint: &QuadrotorSetpoint,
         dt_s: f64,
     ) -> Result<QuadrotorCommand, RobotsError> {
-        if !(dt_s.is_finite() && dt_s > 0.0) {
-            return Err(RobotsError::InvalidTimeStep { dt_s });
-        }
+        check::time_step(dt_s)?;
         let finite = state
             .position_m
             .iter()

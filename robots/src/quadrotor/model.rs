@@ -7,6 +7,7 @@
 //! counter-clockwise.
 
 use crate::RobotsError;
+use crate::check;
 use crate::units::GRAVITY_MPS2;
 use nalgebra::{Matrix4, Vector3, Vector4};
 
@@ -59,12 +60,7 @@ impl QuadrotorParams {
             ("max_rotor_speed_rad_s", self.max_rotor_speed_rad_s),
         ];
         for (name, v) in checks {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(RobotsError::invalid(
-                    name,
-                    format!("must be finite and > 0, got {v}"),
-                ));
-            }
+            check::positive(name, v)?;
         }
         if self.max_thrust_n() <= self.mass_kg * GRAVITY_MPS2 {
             return Err(RobotsError::invalid(
@@ -236,9 +232,7 @@ impl RotorLag {
 
     /// Advances `dt_s` towards the command (clamped to `[0, max]`), exactly for a held command.
     pub fn step(&mut self, command_rad_s: &Vector4<f64>, dt_s: f64) -> Result<&Vector4<f64>, RobotsError> {
-        if !(dt_s.is_finite() && dt_s > 0.0) {
-            return Err(RobotsError::InvalidTimeStep { dt_s });
-        }
+        check::time_step(dt_s)?;
         let blend = 1.0 - (-dt_s / self.time_constant_s).exp();
         for (w, c) in self.speeds_rad_s.iter_mut().zip(command_rad_s.iter()) {
             let target = if c.is_finite() {

@@ -399,70 +399,58 @@ impl PathSpec {
                 accel_mps2: None,
             },
             Self::Line {
-                start,
-                end,
                 speed_mps,
+                accel_mps2,
                 start_time_s,
                 heading_rad,
                 yaw_rate_rad_s,
+                ..
+            }
+            | Self::Circle {
+                speed_mps,
                 accel_mps2,
+                start_time_s,
+                heading_rad,
+                yaw_rate_rad_s,
+                ..
+            }
+            | Self::SquareSwipe {
+                speed_mps,
+                accel_mps2,
+                start_time_s,
+                heading_rad,
+                yaw_rate_rad_s,
+                ..
+            }
+            | Self::Waypoints {
+                speed_mps,
+                accel_mps2,
+                start_time_s,
+                heading_rad,
+                yaw_rate_rad_s,
                 ..
             } => Timing {
                 start_time_s: *start_time_s,
                 heading_rad: *heading_rad,
                 yaw_rate_rad_s: *yaw_rate_rad_s,
-                motion_s: end.map(|e| (Vector3::from(e) - Vector3::from(*start)).norm() / speed_mps),
+                motion_s: self.motion_s(*speed_mps),
                 speed_mps: *speed_mps,
                 accel_mps2: *accel_mps2,
             },
-            Self::Circle {
-                radius_m,
-                speed_mps,
-                laps,
-                start_time_s,
-                heading_rad,
-                yaw_rate_rad_s,
-                accel_mps2,
-                ..
-            } => Timing {
-                start_time_s: *start_time_s,
-                heading_rad: *heading_rad,
-                yaw_rate_rad_s: *yaw_rate_rad_s,
-                motion_s: laps.map(|l| l * TAU * radius_m / speed_mps),
-                speed_mps: *speed_mps,
-                accel_mps2: *accel_mps2,
-            },
-            Self::SquareSwipe {
-                speed_mps,
-                start_time_s,
-                heading_rad,
-                yaw_rate_rad_s,
-                accel_mps2,
-                ..
-            } => Timing {
-                start_time_s: *start_time_s,
-                heading_rad: *heading_rad,
-                yaw_rate_rad_s: *yaw_rate_rad_s,
-                motion_s: Some(self.polyline_length_m() / speed_mps),
-                speed_mps: *speed_mps,
-                accel_mps2: *accel_mps2,
-            },
-            Self::Waypoints {
-                speed_mps,
-                repeat,
-                start_time_s,
-                heading_rad,
-                yaw_rate_rad_s,
-                accel_mps2,
-                ..
-            } => Timing {
-                start_time_s: *start_time_s,
-                heading_rad: *heading_rad,
-                yaw_rate_rad_s: *yaw_rate_rad_s,
-                motion_s: (!repeat).then(|| self.polyline_length_m() / speed_mps),
-                speed_mps: *speed_mps,
-                accel_mps2: *accel_mps2,
-            },
+        }
+    }
+
+    /// Motion time at the constant `speed_mps` from the start to the end, `None` = forever (0 for
+    /// a hold).
+    fn motion_s(&self, speed_mps: f64) -> Option<f64> {
+        match self {
+            Self::Hold { .. } => Some(0.0),
+            Self::Line { start, end, .. } => {
+                end.map(|e| (Vector3::from(e) - Vector3::from(*start)).norm() / speed_mps)
+            }
+            Self::Circle { radius_m, laps, .. } => laps.map(|l| l * TAU * radius_m / speed_mps),
+            Self::SquareSwipe { .. } => Some(self.polyline_length_m() / speed_mps),
+            Self::Waypoints { repeat, .. } => (!repeat).then(|| self.polyline_length_m() / speed_mps),
         }
     }
 

@@ -3,6 +3,7 @@
 //! (odometry, EKF, path follower, PIDs), UMB calibration, the quadrotor and its cascaded
 //! controller, and the reference paths (thesis Ch. 4.1, App. B).
 
+mod check;
 mod drive;
 mod encoder;
 mod error;

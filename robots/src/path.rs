@@ -12,6 +12,7 @@
 //! commanded velocity, Eq. 5.2).
 
 use crate::RobotsError;
+use crate::check::{finite, non_negative, positive};
 use nalgebra::Vector3;
 use std::f64::consts::TAU;
 
@@ -197,28 +198,6 @@ impl Timing {
 /// Position, velocity and acceleration at time `t` after the start.
 type Motion = (Vector3<f64>, Vector3<f64>, Vector3<f64>);
 
-fn finite(field: &str, value: f64) -> Result<(), RobotsError> {
-    if value.is_finite() {
-        Ok(())
-    } else {
-        Err(RobotsError::invalid(
-            field,
-            format!("must be finite, got {value}"),
-        ))
-    }
-}
-
-fn positive(field: &str, value: f64) -> Result<(), RobotsError> {
-    if value.is_finite() && value > 0.0 {
-        Ok(())
-    } else {
-        Err(RobotsError::invalid(
-            field,
-            format!("must be finite and > 0, got {value}"),
-        ))
-    }
-}
-
 fn finite_point(field: &str, p: &[f64; 3]) -> Result<(), RobotsError> {
     if p.iter().all(|v| v.is_finite()) {
         Ok(())
@@ -334,12 +313,7 @@ impl PathSpec {
 
     fn validate_timing(&self) -> Result<(), RobotsError> {
         let t = self.timing();
-        if !(t.start_time_s.is_finite() && t.start_time_s >= 0.0) {
-            return Err(RobotsError::invalid(
-                "start_time_s",
-                format!("must be finite and >= 0, got {}", t.start_time_s),
-            ));
-        }
+        non_negative("start_time_s", t.start_time_s)?;
         finite("heading_rad", t.heading_rad)?;
         finite("yaw_rate_rad_s", t.yaw_rate_rad_s)?;
         if let Some(a) = t.accel_mps2 {
@@ -425,70 +399,58 @@ impl PathSpec {
                 accel_mps2: None,
             },
             Self::Line {
-                start,
-                end,
                 speed_mps,
+                accel_mps2,
                 start_time_s,
                 heading_rad,
                 yaw_rate_rad_s,
+                ..
+            }
+            | Self::Circle {
+                speed_mps,
                 accel_mps2,
+                start_time_s,
+                heading_rad,
+                yaw_rate_rad_s,
+                ..
+            }
+            | Self::SquareSwipe {
+                speed_mps,
+                accel_mps2,
+                start_time_s,
+                heading_rad,
+                yaw_rate_rad_s,
+                ..
+            }
+            | Self::Waypoints {
+                speed_mps,
+                accel_mps2,
+                start_time_s,
+                heading_rad,
+                yaw_rate_rad_s,
                 ..
             } => Timing {
                 start_time_s: *start_time_s,
                 heading_rad: *heading_rad,
                 yaw_rate_rad_s: *yaw_rate_rad_s,
-                motion_s: end.map(|e| (Vector3::from(e) - Vector3::from(*start)).norm() / speed_mps),
+                motion_s: self.motion_s(*speed_mps),
                 speed_mps: *speed_mps,
                 accel_mps2: *accel_mps2,
             },
-            Self::Circle {
-                radius_m,
-                speed_mps,
-                laps,
-                start_time_s,
-                heading_rad,
-                yaw_rate_rad_s,
-                accel_mps2,
-                ..
-            } => Timing {
-                start_time_s: *start_time_s,
-                heading_rad: *heading_rad,
-                yaw_rate_rad_s: *yaw_rate_rad_s,
-                motion_s: laps.map(|l| l * TAU * radius_m / speed_mps),
-                speed_mps: *speed_mps,
-                accel_mps2: *accel_mps2,
-            },
-            Self::SquareSwipe {
-                speed_mps,
-                start_time_s,
-                heading_rad,
-                yaw_rate_rad_s,
-                accel_mps2,
-                ..
-            } => Timing {
-                start_time_s: *start_time_s,
-                heading_rad: *heading_rad,
-                yaw_rate_rad_s: *yaw_rate_rad_s,
-                motion_s: Some(self.polyline_length_m() / speed_mps),
-                speed_mps: *speed_mps,
-                accel_mps2: *accel_mps2,
-            },
-            Self::Waypoints {
-                speed_mps,
-                repeat,
-                start_time_s,
-                heading_rad,
-                yaw_rate_rad_s,
-                accel_mps2,
-                ..
-            } => Timing {
-                start_time_s: *start_time_s,
-                heading_rad: *heading_rad,
-                yaw_rate_rad_s: *yaw_rate_rad_s,
-                motion_s: (!repeat).then(|| self.polyline_length_m() / speed_mps),
-                speed_mps: *speed_mps,
-                accel_mps2: *accel_mps2,
-            },
+        }
+    }
+
+    /// Motion time at the constant `speed_mps` from the start to the end, `None` = forever (0 for
+    /// a hold).
+    fn motion_s(&self, speed_mps: f64) -> Option<f64> {
+        match self {
+            Self::Hold { .. } => Some(0.0),
+            Self::Line { start, end, .. } => {
+                end.map(|e| (Vector3::from(e) - Vector3::from(*start)).norm() / speed_mps)
+            }
+            Self::Circle { radius_m, laps, .. } => laps.map(|l| l * TAU * radius_m / speed_mps),
+            Self::SquareSwipe { .. } => Some(self.polyline_length_m() / speed_mps),
+            Self::Waypoints { repeat, .. } => (!repeat).then(|| self.polyline_length_m() / speed_mps),
         }
     }
 

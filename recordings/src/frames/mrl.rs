@@ -1,0 +1,369 @@
+//! The MRL node's step: its inputs, each estimator's state and outputs, and the step's record.
+
+use super::check::{Checker, finite, finite_belief, finite_m3};
+use super::{Frame, Mat3, RunHeader, Vec3};
+use crate::RecordingError;
+
+/// The triad `f_abc` chosen at an MRL step (Eq. 8.1, Table 9.1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TriadChoice {
+    /// The three 1-based robot ids, ascending.
+    pub robots: [u32; 3],
+    /// The triad's number in Table 9.1 (1-based).
+    pub number: u32,
+}
+
+/// A trilateration fix: the measurement `z_t` (Eq. 3.16) and its covariance `Q_t` (Eq. 6.1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FixInput {
+    /// `z_t`, m.
+    pub z_m: Vec3,
+    /// `Q_t`, m².
+    pub q_t_m2: Mat3,
+}
+
+/// One camera range valid at an MRL step, as the range-level estimators take it
+/// (`RangeMeasurement`): the station at the range's own time and the range moved to the step
+/// time (motion compensation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RangeInput {
+    /// 1-based robot id of the station.
+    pub robot_id: u32,
+    /// Station position `p_i`, m.
+    pub station_m: Vec3,
+    /// Covariance `Σ_pi` of the station, m².
+    pub station_cov_m2: Mat3,
+    /// The range the estimators use `l_iu`, m (the measured one moved to the step time).
+    pub range_m: f64,
+    /// Variance `σ_l²` of the range, m².
+    pub range_var_m2: f64,
+    /// Offered to the range-level estimators at this step (each range is, once, at the first
+    /// step after it was measured); a range that is not fresh was used before and is listed
+    /// only because it is still valid (the triad's geometry).
+    pub fresh: bool,
+    /// When the range was measured, ns (0 when not recorded).
+    pub measured_t_ns: i64,
+}
+
+/// Failed trilateration attempts of one MRL step, by kind (Eq. 3.8, 3.12-3.14).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct FixFailureCounts {
+    /// Collinear stations (Eq. 3.12).
+    pub collinear: u32,
+    /// Two range spheres do not meet (Eq. 3.13-3.14).
+    pub no_intersection: u32,
+    /// No real height above the base plane (the radicand of Eq. 3.8 negative).
+    pub no_real_height: u32,
+    /// Any other error.
+    pub other: u32,
+}
+
+impl FixFailureCounts {
+    /// All failures.
+    pub fn total(&self) -> u32 {
+        self.collinear + self.no_intersection + self.no_real_height + self.other
+    }
+
+    /// No failure.
+    pub fn is_zero(&self) -> bool {
+        *self == Self::default()
+    }
+}
+
+/// One input of the MRL node (see [`MrlInputsFrame`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MrlInputRecord {
+    /// A robot's station pose (`push_robot_pose`): the camera centre as the robot estimates it.
+    Pose {
+        /// Index of the robot in [`RunHeader::robots`] (0-based, the node's robot index).
+        robot_index: u32,
+        /// Time of the pose, ns.
+        t_ns: i64,
+        /// Station position `[x, y, camera height]`, m.
+        station_m: Vec3,
+        /// Its covariance, m².
+        station_cov_m2: Mat3,
+    },
+    /// A camera range (`push_range`).
+    Range {
+        /// Index of the robot in [`RunHeader::robots`] (0-based).
+        robot_index: u32,
+        /// Time the range was measured, ns.
+        t_ns: i64,
+        /// Measured range, m.
+        range_m: f64,
+        /// Its standard deviation, m.
+        sigma_m: f64,
+    },
+}
+
+/// An estimator's belief over the state `x = [p, v]` (Eq. 5.3): also what `reset` takes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Belief {
+    /// Position `p`, m.
+    pub position_m: Vec3,
+    /// Velocity `v`, m/s.
+    pub velocity_mps: Vec3,
+    /// Covariance of the position, m².
+    pub position_cov_m2: Mat3,
+    /// Covariance of the velocity, (m/s)².
+    pub velocity_cov_m2ps2: Mat3,
+}
+
+/// Which of the step's measurements an estimator was updated with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MeasurementUsed {
+    /// No update this step (prediction only).
+    None,
+    /// `update_fix(fix.z_m, fix.q_t_m2)`.
+    Fix,
+    /// `update_ranges(ranges)`.
+    Ranges,
+}
+
+/// What a measurement update reported (`UpdateReport`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UpdateReportRecord {
+    /// Normalised innovation squared of the accepted measurements.
+    pub nis: f64,
+    /// Degrees of freedom of `nis`.
+    pub dof: u32,
+    /// Measurements used.
+    pub accepted: u32,
+    /// Measurements rejected.
+    pub rejected: u32,
+    /// Particle filter only: effective sample size before resampling.
+    pub ess: Option<f64>,
+    /// Particle filter only: the particle set was reinitialised.
+    pub recovered: bool,
+}
+
+/// The result of an estimator's measurement update.
+#[derive(Debug, Clone, PartialEq)]
+pub enum UpdateOutcome {
+    /// No update was attempted.
+    NotUpdated,
+    /// The update was applied.
+    Accepted(UpdateReportRecord),
+    /// The NIS gate rejected the measurement; the belief was left unchanged. `nis` may be NaN
+    /// and `threshold` infinite (both are recorded as they are).
+    Gated {
+        /// The measurement's NIS.
+        nis: f64,
+        /// The gate threshold.
+        threshold: f64,
+    },
+    /// The estimator returned another error; the belief was left unchanged.
+    Failed {
+        /// The error's message.
+        error: String,
+    },
+}
+
+/// One estimator at one MRL step: what went in and what came out.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EstimatorState {
+    /// The estimator's name (one of [`RunHeader::estimators`]).
+    pub name: String,
+    /// `Some(initial)` when the estimator was reset to `initial` before this step's predict
+    /// (absent from the record when `None`).
+    pub reset: Option<Belief>,
+    /// Whether `predict(u_t_mps, dt_s)` was called this step.
+    pub predicted: bool,
+    /// Which measurement the update used.
+    pub measurement: MeasurementUsed,
+    /// What the update did.
+    pub outcome: UpdateOutcome,
+    /// The belief after the step (`estimate()`); `None` while the estimators wait for their
+    /// first fix.
+    pub belief: Option<Belief>,
+    /// NEES of the position against the truth, when the covariance is positive definite.
+    pub nees: Option<f64>,
+}
+
+impl EstimatorState {
+    /// The NIS of an accepted or gated update.
+    pub fn nis(&self) -> Option<f64> {
+        match &self.outcome {
+            UpdateOutcome::Accepted(r) => Some(r.nis),
+            UpdateOutcome::Gated { nis, .. } => Some(*nis),
+            _ => None,
+        }
+    }
+}
+
+/// One step of the multi-robot localisation loop (100 Hz), enough to replay every estimator.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MrlStepFrame {
+    /// Simulated time, ns.
+    pub t_ns: i64,
+    /// Step counter (0 for the first MRL step).
+    pub step: u64,
+    /// Prediction interval passed to `predict`, s.
+    pub dt_s: f64,
+    /// Commanded velocity `u_t` passed to `predict` (Eq. 5.2), m/s.
+    pub u_t_mps: Vec3,
+    /// The chosen triad, if one was chosen.
+    pub triad: Option<TriadChoice>,
+    /// The trilateration fix of the triad, if it was solvable.
+    pub fix: Option<FixInput>,
+    /// Every camera range valid at this step, in the node's order (measurement time, then
+    /// robot); the range-level estimators take the [`RangeInput::fresh`] ones, in this order.
+    pub ranges: Vec<RangeInput>,
+    /// Failed trilateration attempts of this step (absent from the record when there were none).
+    pub fix_failures: FixFailureCounts,
+    /// Every estimator, in the order of [`RunHeader::estimators`].
+    pub estimators: Vec<EstimatorState>,
+}
+
+/// The MRL node's input stream of one step: what the simulator pushed since the previous step
+/// (robot poses, camera ranges), in order, then the step itself at `t_ns` with `u_t_mps`.
+/// Feeding these to a node built with the run's settings reproduces every step bit for bit,
+/// with no physics and no sensors (`mrl replay`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MrlInputsFrame {
+    /// Time of the step, ns.
+    pub t_ns: i64,
+    /// Step counter, as in [`MrlStepFrame::step`].
+    pub step: u64,
+    /// Commanded quadrotor velocity `u_t` given to the step, m/s.
+    pub u_t_mps: Vec3,
+    /// The inputs before the step, in the order they were given.
+    pub inputs: Vec<MrlInputRecord>,
+    /// A fingerprint of every estimator's belief after the step, so that a replay can check
+    /// that it reproduced the run bit for bit without reading the step records: FNV-1a (64
+    /// bit, offset basis `0xcbf29ce484222325`, prime `0x100000001b3`) over 64-bit words: for
+    /// each estimator in header order the word 1 followed by the IEEE-754 bits of position,
+    /// velocity, position covariance and velocity covariance (row-major), or the word 0 when
+    /// it has no belief yet.
+    pub beliefs_fnv1a: u64,
+    /// The run's solvability check of this step (the chosen triad's `exact` solvability at
+    /// the true quadrotor position, the run's `solvable_fraction`), when the step had one:
+    /// a replay whose own check has the same inputs (the same fingerprint) takes its result
+    /// instead of evaluating it again.
+    pub solvability: Option<RecordedCheck>,
+}
+
+/// A solvability check's result as [`MrlInputsFrame::solvability`] records it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RecordedCheck {
+    /// FNV-1a (64 bit) fingerprint of the check's inputs (its producer defines the words).
+    pub inputs_fnv1a: u64,
+    /// Whether the check held.
+    pub solvable: bool,
+}
+
+impl Frame for MrlStepFrame {
+    const NAME: &'static str = "MrlStepFrame";
+    fn t_ns(&self) -> i64 {
+        self.t_ns
+    }
+    fn validate(&self, header: &RunHeader) -> Result<(), RecordingError> {
+        let c = Checker::new(Self::NAME, self.t_ns)?;
+        c.f("dt_s", self.dt_s)?;
+        c.all("u_t_mps", &self.u_t_mps)?;
+        if let Some(t) = &self.triad {
+            for id in t.robots {
+                c.robot(header, id)?;
+            }
+        }
+        if let Some(fix) = &self.fix {
+            c.all("fix.z_m", &fix.z_m)?;
+            c.m3("fix.q_t_m2", &fix.q_t_m2)?;
+        }
+        for (i, r) in self.ranges.iter().enumerate() {
+            c.robot(header, r.robot_id)?;
+            if finite(&r.station_m) && finite_m3(&r.station_cov_m2) && finite(&[r.range_m, r.range_var_m2]) {
+                continue;
+            }
+            c.all(&format!("ranges[{i}].station_m"), &r.station_m)?;
+            c.m3(&format!("ranges[{i}].station_cov_m2"), &r.station_cov_m2)?;
+            c.all(&format!("ranges[{i}].range"), &[r.range_m, r.range_var_m2])?;
+        }
+        let same_names = self.estimators.len() == header.estimators.len()
+            && self
+                .estimators
+                .iter()
+                .zip(&header.estimators)
+                .all(|(e, h)| e.name == *h);
+        if !same_names {
+            let names: Vec<&str> = self.estimators.iter().map(|e| e.name.as_str()).collect();
+            return Err(c.invalid(format!(
+                "estimators {names:?} differ from the header's {:?}",
+                header.estimators
+            )));
+        }
+        for e in &self.estimators {
+            if let Some(reset) = e.reset.as_ref().filter(|b| !finite_belief(b)) {
+                c.belief(&format!("{}.reset", e.name), reset)?;
+            }
+            if let Some(belief) = e.belief.as_ref().filter(|b| !finite_belief(b)) {
+                c.belief(&format!("{}.belief", e.name), belief)?;
+            }
+            if e.nees.is_some_and(|v| !v.is_finite()) {
+                c.opt(&format!("{}.nees", e.name), e.nees)?;
+            }
+            match (&e.measurement, &self.fix) {
+                (MeasurementUsed::Fix, None) => {
+                    return Err(c.invalid(format!("{} used the fix but the step has none", e.name)));
+                }
+                (MeasurementUsed::Ranges, _) if !self.ranges.iter().any(|r| r.fresh) => {
+                    return Err(c.invalid(format!("{} used ranges but the step has none", e.name)));
+                }
+                _ => {}
+            }
+            if let UpdateOutcome::Accepted(r) = &e.outcome
+                && (!r.nis.is_finite() || r.ess.is_some_and(|v| !v.is_finite()))
+            {
+                c.f(&format!("{}.outcome.nis", e.name), r.nis)?;
+                c.opt(&format!("{}.outcome.ess", e.name), r.ess)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Frame for MrlInputsFrame {
+    const NAME: &'static str = "MrlInputsFrame";
+    fn t_ns(&self) -> i64 {
+        self.t_ns
+    }
+    fn validate(&self, header: &RunHeader) -> Result<(), RecordingError> {
+        let c = Checker::new(Self::NAME, self.t_ns)?;
+        c.all("u_t_mps", &self.u_t_mps)?;
+        for (i, input) in self.inputs.iter().enumerate() {
+            let index = match input {
+                MrlInputRecord::Pose {
+                    robot_index,
+                    station_m,
+                    station_cov_m2,
+                    ..
+                } => {
+                    if !(finite(station_m) && finite_m3(station_cov_m2)) {
+                        c.all(&format!("inputs[{i}].station_m"), station_m)?;
+                        c.m3(&format!("inputs[{i}].station_cov_m2"), station_cov_m2)?;
+                    }
+                    *robot_index
+                }
+                MrlInputRecord::Range {
+                    robot_index,
+                    range_m,
+                    sigma_m,
+                    ..
+                } => {
+                    if !(range_m.is_finite() && sigma_m.is_finite()) {
+                        c.all(&format!("inputs[{i}].range"), &[*range_m, *sigma_m])?;
+                    }
+                    *robot_index
+                }
+            };
+            if index as usize >= header.robots.len() {
+                return Err(c.invalid(format!(
+                    "inputs[{i}].robot_index {index} for {} robots in the header",
+                    header.robots.len()
+                )));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,14 +1,12 @@
 //! The extended Kalman filter of the MRL on trilateration fixes (Ch. 5.2,
 //! Alg. 3).
 
-use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;
 
 use crate::LocalizationError;
 use crate::estimator::{
-    ChiSquareGate, Estimate, GateConfig, GaussianBelief, InitialState, PositionEstimator, RangeMeasurement,
-    StateMatrix, StateVector, UpdateReport, VelocityModel, check_fix_input, check_predict_input,
-    trilaterate_triad,
+    GateConfig, GaussianEstimator, GaussianFilter, InitialState, RangeMeasurement, StateMatrix, StateVector,
+    UpdateReport, VelocityModel, trilaterate_triad,
 };
 use crate::trilateration::TrilaterationConfig;
 
@@ -20,7 +18,7 @@ pub struct EkfConfig {
     pub process: VelocityModel,
     /// NIS gate on the fixes (3 dof).
     pub gate: GateConfig,
-    /// Trilateration used by [`PositionEstimator::update_ranges`].
+    /// Trilateration used by [`PositionEstimator::update_ranges`](crate::estimator::PositionEstimator::update_ranges).
     pub trilateration: TrilaterationConfig,
 }
 
@@ -34,19 +32,15 @@ pub struct EkfConfig {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Ekf {
     config: EkfConfig,
-    gate: ChiSquareGate,
-    belief: GaussianBelief,
+    filter: GaussianFilter,
 }
 
 impl Ekf {
     /// A filter starting at `initial`.
     pub fn new(config: EkfConfig, initial: &InitialState) -> Result<Self, LocalizationError> {
-        config.process.validate()?;
-        initial.validate()?;
         Ok(Self {
-            gate: ChiSquareGate::new(&config.gate)?,
+            filter: GaussianFilter::new(&config.process, &config.gate, initial)?,
             config,
-            belief: GaussianBelief::from_initial(initial),
         })
     }
 
@@ -57,42 +51,24 @@ impl Ekf {
 
     /// The full state mean `x_t = [p, v]`, Eq. (5.3).
     pub fn state(&self) -> StateVector {
-        self.belief.x
+        self.filter.belief.x
     }
 
     /// The full 6x6 state covariance `Σ_t`.
     pub fn covariance(&self) -> StateMatrix {
-        self.belief.p
+        self.filter.belief.p
     }
 }
 
-impl PositionEstimator for Ekf {
-    fn name(&self) -> &'static str {
-        "ekf"
+impl GaussianEstimator for Ekf {
+    const NAME: &'static str = "ekf";
+
+    fn filter(&self) -> &GaussianFilter {
+        &self.filter
     }
 
-    fn reset(&mut self, initial: &InitialState) -> Result<(), LocalizationError> {
-        initial.validate()?;
-        self.belief = GaussianBelief::from_initial(initial);
-        Ok(())
-    }
-
-    /// Alg. 3 steps 2-3.
-    fn predict(&mut self, u_velocity: &Vector3<f64>, dt_s: f64) -> Result<(), LocalizationError> {
-        check_predict_input(u_velocity, dt_s)?;
-        self.belief.predict(&self.config.process, u_velocity, dt_s);
-        Ok(())
-    }
-
-    /// Alg. 3 steps 4-6 (Joseph form), gated with 3 dof.
-    fn update_fix(
-        &mut self,
-        z: &Vector3<f64>,
-        q_t: &Matrix3<f64>,
-    ) -> Result<UpdateReport, LocalizationError> {
-        let q = check_fix_input(z, q_t)?;
-        let nis = self.belief.update_fix(z, &q, &self.gate)?;
-        Ok(UpdateReport::single(nis, 3))
+    fn parts(&mut self) -> (&VelocityModel, &mut GaussianFilter) {
+        (&self.config.process, &mut self.filter)
     }
 
     /// The thesis' MRL path for one triad: exactly three ranges are
@@ -105,21 +81,20 @@ impl PositionEstimator for Ekf {
     /// Errors: [`LocalizationError::TooFewStations`] for fewer than three
     /// ranges, [`LocalizationError::Unsupported`] for more (choosing the triad
     /// is the caller's job, Ch. 8), the trilateration's errors, and those of
-    /// [`PositionEstimator::update_fix`].
-    fn update_ranges(&mut self, ranges: &[RangeMeasurement]) -> Result<UpdateReport, LocalizationError> {
+    /// [`PositionEstimator::update_fix`](crate::estimator::PositionEstimator::update_fix).
+    fn update_with_ranges(&mut self, ranges: &[RangeMeasurement]) -> Result<UpdateReport, LocalizationError> {
         let fix = trilaterate_triad(ranges, &self.config.trilateration)?;
-        self.update_fix(&fix.position, &fix.covariance)
-    }
-
-    fn estimate(&self) -> Estimate {
-        self.belief.estimate()
+        self.filter.update_fix(&fix.position, &fix.covariance)
     }
 }
 
 #[cfg(test)]
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
+    use nalgebra::{Matrix3, Vector3};
+
     use super::*;
+    use crate::estimator::PositionEstimator;
 
     fn start() -> InitialState {
         InitialState {

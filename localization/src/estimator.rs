@@ -148,6 +148,39 @@ impl VelocityModel {
         r.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.r_velocity());
         r
     }
+
+    /// The prediction with the commanded velocity `u_velocity` over `dt_s` seconds, Eq. (5.1),
+    /// as every estimator applies it ([`ProcessStep`]). Errors for a non-finite command or a
+    /// step that is negative or not finite.
+    pub(crate) fn step(
+        &self,
+        u_velocity: &Vector3<f64>,
+        dt_s: f64,
+    ) -> Result<ProcessStep, LocalizationError> {
+        check_predict_input(u_velocity, dt_s)?;
+        Ok(ProcessStep {
+            shift: u_velocity * dt_s,
+            velocity: *u_velocity,
+            r_position: self.r_position(dt_s),
+            r_velocity: self.r_velocity(),
+        })
+    }
+}
+
+/// One prediction of the velocity process model, Eq. (5.1)-(5.5) with `R_t` of Eq. (10.7): the
+/// position moves by `u_t dt` and its covariance grows by the position block of `R_t`; the
+/// velocity becomes `u_t` with the velocity block of `R_t` as its covariance (Eq. 5.4: the
+/// previous velocity does not enter).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct ProcessStep {
+    /// `u_t dt`, m (Eq. 5.5).
+    pub shift: Vector3<f64>,
+    /// `v_t = u_t`, m/s (Eq. 5.4).
+    pub velocity: Vector3<f64>,
+    /// The position block of `R_t` for the step, m².
+    pub r_position: Matrix3<f64>,
+    /// The velocity block of `R_t`, (m/s)².
+    pub r_velocity: Matrix3<f64>,
 }
 
 /// Configuration of the Mahalanobis (NIS) gate.
@@ -521,7 +554,7 @@ pub(crate) fn ensure_finite<const R: usize, const C: usize>(
 }
 
 /// Validates the input of a prediction.
-pub(crate) fn check_predict_input(u_velocity: &Vector3<f64>, dt_s: f64) -> Result<(), LocalizationError> {
+fn check_predict_input(u_velocity: &Vector3<f64>, dt_s: f64) -> Result<(), LocalizationError> {
     ensure_finite(u_velocity, "u_velocity")?;
     if !dt_s.is_finite() || dt_s < 0.0 {
         return Err(LocalizationError::InvalidParameter {
@@ -612,14 +645,14 @@ impl GaussianBelief {
     /// plus `R_pp` beside `R_vv`. The same values as the 6x6 products (the
     /// test below), without their 400-odd multiplications: the MRL predicts
     /// both Gaussian filters at 100 Hz.
-    pub fn predict(&mut self, model: &VelocityModel, u_velocity: &Vector3<f64>, dt_s: f64) {
-        let position = self.x.fixed_rows::<3>(0) + u_velocity * dt_s;
+    pub fn predict(&mut self, step: &ProcessStep) {
+        let position = self.x.fixed_rows::<3>(0) + step.shift;
         self.x.fixed_rows_mut::<3>(0).copy_from(&position);
-        self.x.fixed_rows_mut::<3>(3).copy_from(u_velocity);
-        let p_pp = symmetrize3(&(self.p.fixed_view::<3, 3>(0, 0) + model.r_position(dt_s)));
+        self.x.fixed_rows_mut::<3>(3).copy_from(&step.velocity);
+        let p_pp = symmetrize3(&(self.p.fixed_view::<3, 3>(0, 0) + step.r_position));
         self.p = StateMatrix::zeros();
         self.p.fixed_view_mut::<3, 3>(0, 0).copy_from(&p_pp);
-        self.p.fixed_view_mut::<3, 3>(3, 3).copy_from(&model.r_velocity());
+        self.p.fixed_view_mut::<3, 3>(3, 3).copy_from(&step.r_velocity);
     }
 
     /// Alg. 3 steps 4-6 for a linearised measurement of dimension `M`:
@@ -699,6 +732,112 @@ impl GaussianBelief {
     }
 }
 
+/// A [`GaussianBelief`] with its NIS gate: the construction, restart, prediction and fix update
+/// (Alg. 3) that the EKF and the range EKF share.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct GaussianFilter {
+    /// The gate of every update.
+    pub gate: ChiSquareGate,
+    /// The belief.
+    pub belief: GaussianBelief,
+}
+
+impl GaussianFilter {
+    /// A filter starting at `initial`, after checking the process model and `initial`.
+    pub fn new(
+        process: &VelocityModel,
+        gate: &GateConfig,
+        initial: &InitialState,
+    ) -> Result<Self, LocalizationError> {
+        process.validate()?;
+        initial.validate()?;
+        Ok(Self {
+            gate: ChiSquareGate::new(gate)?,
+            belief: GaussianBelief::from_initial(initial),
+        })
+    }
+
+    /// Restarts from `initial`.
+    pub fn reset(&mut self, initial: &InitialState) -> Result<(), LocalizationError> {
+        initial.validate()?;
+        self.belief = GaussianBelief::from_initial(initial);
+        Ok(())
+    }
+
+    /// Alg. 3 steps 2-3 on the process model `process`.
+    pub fn predict(
+        &mut self,
+        process: &VelocityModel,
+        u_velocity: &Vector3<f64>,
+        dt_s: f64,
+    ) -> Result<(), LocalizationError> {
+        let step = process.step(u_velocity, dt_s)?;
+        self.belief.predict(&step);
+        Ok(())
+    }
+
+    /// Alg. 3 steps 4-6 (Joseph form) for the fix `z` of covariance `q_t`, gated with 3 dof.
+    pub fn update_fix(
+        &mut self,
+        z: &Vector3<f64>,
+        q_t: &Matrix3<f64>,
+    ) -> Result<UpdateReport, LocalizationError> {
+        let q = check_fix_input(z, q_t)?;
+        let nis = self.belief.update_fix(z, &q, &self.gate)?;
+        Ok(UpdateReport::single(nis, 3))
+    }
+}
+
+/// What sets the EKF and the range EKF apart, both a [`GaussianFilter`]: their name, process
+/// model and use of ranges. [`PositionEstimator`] is implemented once for both on top of it.
+pub(crate) trait GaussianEstimator: Send {
+    /// [`PositionEstimator::name`].
+    const NAME: &'static str;
+
+    /// The filter.
+    fn filter(&self) -> &GaussianFilter;
+
+    /// The process model of the predictions (Eq. 5.1-5.5, 10.7) and the filter, to update.
+    fn parts(&mut self) -> (&VelocityModel, &mut GaussianFilter);
+
+    /// [`PositionEstimator::update_ranges`].
+    fn update_with_ranges(&mut self, ranges: &[RangeMeasurement]) -> Result<UpdateReport, LocalizationError>;
+}
+
+impl<T: GaussianEstimator> PositionEstimator for T {
+    fn name(&self) -> &'static str {
+        T::NAME
+    }
+
+    fn reset(&mut self, initial: &InitialState) -> Result<(), LocalizationError> {
+        self.parts().1.reset(initial)
+    }
+
+    /// Alg. 3 steps 2-3.
+    fn predict(&mut self, u_velocity: &Vector3<f64>, dt_s: f64) -> Result<(), LocalizationError> {
+        let (process, filter) = self.parts();
+        filter.predict(process, u_velocity, dt_s)
+    }
+
+    /// Alg. 3 steps 4-6 (Joseph form), gated with 3 dof (a fix is a linear measurement, the
+    /// same for both filters).
+    fn update_fix(
+        &mut self,
+        z: &Vector3<f64>,
+        q_t: &Matrix3<f64>,
+    ) -> Result<UpdateReport, LocalizationError> {
+        self.parts().1.update_fix(z, q_t)
+    }
+
+    fn update_ranges(&mut self, ranges: &[RangeMeasurement]) -> Result<UpdateReport, LocalizationError> {
+        self.update_with_ranges(ranges)
+    }
+
+    fn estimate(&self) -> Estimate {
+        self.filter().belief.estimate()
+    }
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
@@ -761,7 +900,7 @@ mod tests {
             let u = Vector3::new(next(), next(), next());
             let dt = 0.01 * (1.0 + next());
             let mut belief = GaussianBelief { x, p };
-            belief.predict(&model, &u, dt);
+            belief.predict(&model.step(&u, dt).unwrap());
             let g = VelocityModel::a();
             let x_eq = VelocityModel::g(&x, &u, dt);
             let p_eq = g * p * g.transpose() + model.r_t(dt);

@@ -3,13 +3,12 @@
 //! trilateration fix. Not in the thesis; it works with 1, 2, 3 or 5 robots and
 //! through geometry where trilateration (Ch. 3) fails.
 
-use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;
 
 use crate::LocalizationError;
 use crate::estimator::{
-    ChiSquareGate, Estimate, GateConfig, GaussianBelief, InitialState, PositionEstimator, RangeMeasurement,
-    StateMatrix, StateVector, UpdateReport, VelocityModel, check_fix_input, check_predict_input,
+    ChiSquareGate, GateConfig, GaussianBelief, GaussianEstimator, GaussianFilter, InitialState,
+    RangeMeasurement, StateMatrix, StateVector, UpdateReport, VelocityModel,
 };
 
 /// Configuration of the [`RangeEkf`] (thesis defaults for the process model).
@@ -43,19 +42,15 @@ pub struct RangeEkfConfig {
 #[derive(Debug, Clone, PartialEq)]
 pub struct RangeEkf {
     config: RangeEkfConfig,
-    gate: ChiSquareGate,
-    belief: GaussianBelief,
+    filter: GaussianFilter,
 }
 
 impl RangeEkf {
     /// A filter starting at `initial`.
     pub fn new(config: RangeEkfConfig, initial: &InitialState) -> Result<Self, LocalizationError> {
-        config.process.validate()?;
-        initial.validate()?;
         Ok(Self {
-            gate: ChiSquareGate::new(&config.gate)?,
+            filter: GaussianFilter::new(&config.process, &config.gate, initial)?,
             config,
-            belief: GaussianBelief::from_initial(initial),
         })
     }
 
@@ -66,43 +61,24 @@ impl RangeEkf {
 
     /// The full state mean `[p, v]`.
     pub fn state(&self) -> StateVector {
-        self.belief.x
+        self.filter.belief.x
     }
 
     /// The full 6x6 state covariance.
     pub fn covariance(&self) -> StateMatrix {
-        self.belief.p
+        self.filter.belief.p
     }
 }
 
-impl PositionEstimator for RangeEkf {
-    fn name(&self) -> &'static str {
-        "range_ekf"
+impl GaussianEstimator for RangeEkf {
+    const NAME: &'static str = "range_ekf";
+
+    fn filter(&self) -> &GaussianFilter {
+        &self.filter
     }
 
-    fn reset(&mut self, initial: &InitialState) -> Result<(), LocalizationError> {
-        initial.validate()?;
-        self.belief = GaussianBelief::from_initial(initial);
-        Ok(())
-    }
-
-    /// Alg. 3 steps 2-3.
-    fn predict(&mut self, u_velocity: &Vector3<f64>, dt_s: f64) -> Result<(), LocalizationError> {
-        check_predict_input(u_velocity, dt_s)?;
-        self.belief.predict(&self.config.process, u_velocity, dt_s);
-        Ok(())
-    }
-
-    /// The fix update of Alg. 3, as [`Ekf`](crate::ekf::Ekf) (a fix is a
-    /// linear measurement, nothing range-specific to do).
-    fn update_fix(
-        &mut self,
-        z: &Vector3<f64>,
-        q_t: &Matrix3<f64>,
-    ) -> Result<UpdateReport, LocalizationError> {
-        let q = check_fix_input(z, q_t)?;
-        let nis = self.belief.update_fix(z, &q, &self.gate)?;
-        Ok(UpdateReport::single(nis, 3))
+    fn parts(&mut self) -> (&VelocityModel, &mut GaussianFilter) {
+        (&self.config.process, &mut self.filter)
     }
 
     /// One gated scalar update per range, in the given order. Ranges whose NIS
@@ -113,12 +89,8 @@ impl PositionEstimator for RangeEkf {
     /// Errors (belief unchanged): [`LocalizationError::TooFewStations`] for an
     /// empty slice, the validation errors of [`RangeMeasurement::validate`], and
     /// [`LocalizationError::Gated`] (smallest NIS) when no range is accepted.
-    fn update_ranges(&mut self, ranges: &[RangeMeasurement]) -> Result<UpdateReport, LocalizationError> {
-        sequential_range_update(&mut self.belief, ranges, &self.gate)
-    }
-
-    fn estimate(&self) -> Estimate {
-        self.belief.estimate()
+    fn update_with_ranges(&mut self, ranges: &[RangeMeasurement]) -> Result<UpdateReport, LocalizationError> {
+        sequential_range_update(&mut self.filter.belief, ranges, &self.filter.gate)
     }
 }
 
@@ -178,8 +150,11 @@ pub(crate) fn sequential_range_update(
 #[cfg(test)]
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
+    use nalgebra::{Matrix3, Vector3};
+
     use super::*;
     use crate::ekf::{Ekf, EkfConfig};
+    use crate::estimator::PositionEstimator;
 
     fn range_to(station: Vector3<f64>, truth: &Vector3<f64>) -> RangeMeasurement {
         RangeMeasurement {

@@ -12,7 +12,7 @@ use super::{MAX_PARTICLES, ParticleFilterConfig, Refill};
 use crate::LocalizationError;
 use crate::estimator::{
     ChiSquareGate, Estimate, GateConfig, InitialState, PositionEstimator, RangeMeasurement, UpdateReport,
-    check_fix_input, check_predict_input, mahalanobis2, symmetrize3,
+    check_fix_input, mahalanobis2, symmetrize3,
 };
 
 /// The particle filter of Alg. 4 over the position; the velocity is carried
@@ -228,13 +228,12 @@ impl PositionEstimator for ParticleFilter {
     /// the process noise enters through `Q'_t` and `R'_t` at the update), as
     /// the common offset of the type's doc.
     fn predict(&mut self, u_velocity: &Vector3<f64>, dt_s: f64) -> Result<(), LocalizationError> {
-        check_predict_input(u_velocity, dt_s)?;
-        let shift = u_velocity * dt_s;
-        self.offset += shift; // applied lazily: the same shift for every particle
-        self.cloud_mean += shift;
-        self.pending_r += self.config.process.r_position(dt_s);
-        self.velocity = *u_velocity;
-        self.velocity_cov = self.config.process.r_velocity();
+        let step = self.config.process.step(u_velocity, dt_s)?;
+        self.offset += step.shift; // applied lazily: the same shift for every particle
+        self.cloud_mean += step.shift;
+        self.pending_r += step.r_position;
+        self.velocity = step.velocity;
+        self.velocity_cov = step.r_velocity;
         Ok(())
     }
 

@@ -42,6 +42,7 @@
 use nalgebra::{SMatrix, Vector3};
 
 use crate::error::LocalizationError;
+use crate::estimator::ensure_finite;
 use crate::trilateration::{Solved, TrilaterationConfig, solve};
 
 /// Threshold on `|det U|`, the determinant of the unit lines of sight
@@ -100,30 +101,17 @@ pub fn trilateration_jacobian(
 ) -> Result<SMatrix<f64, 3, 12>, LocalizationError> {
     let solved = solve(stations, ranges_m, config)?;
     let h = jacobian_of(&solved, ranges_m)?;
-    if h.iter().all(|v| v.is_finite()) {
-        Ok(h)
-    } else {
-        Err(LocalizationError::NonFinite {
-            what: "Jacobian overflows",
-        })
-    }
+    ensure_finite(&h, "Jacobian overflows")?;
+    Ok(h)
 }
 
 #[cfg(test)]
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
-    use crate::trilateration::{Side, trilaterate};
+    use crate::trilateration::{Side, ranges_to, trilaterate};
     use rand::rngs::StdRng;
     use rand::{RngExt, SeedableRng};
-
-    fn ranges(stations: &[Vector3<f64>; 3], p: &Vector3<f64>) -> [f64; 3] {
-        [
-            (p - stations[0]).norm(),
-            (p - stations[1]).norm(),
-            (p - stations[2]).norm(),
-        ]
-    }
 
     /// `q_z` of Eq. (6.6) -> `p_u`.
     fn f(q: &[f64; 12], cfg: &TrilaterationConfig) -> Vector3<f64> {
@@ -184,7 +172,7 @@ mod tests {
                 Vector3::new(rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0), 0.0) * scale;
             let in_plane = in_plane - n.normalize() * n.normalize().dot(&in_plane);
             let p = centroid + in_plane + nz * (rng.random_range(0.3..3.0) * scale);
-            let l = ranges(&s, &p);
+            let l = ranges_to(&s, &p);
             let cfg = TrilaterationConfig {
                 side,
                 ..Default::default()
@@ -215,7 +203,7 @@ mod tests {
             Vector3::new(0.0, r, 0.0),
         ];
         let p = Vector3::new(0.0, 0.0, 2.0);
-        let l = ranges(&s, &p);
+        let l = ranges_to(&s, &p);
         let h = trilateration_jacobian(&s, &l, &TrilaterationConfig::default()).unwrap();
         // Moving all stations together moves the receiver with them: sum of blocks = I.
         let sum = h.fixed_view::<3, 3>(0, 0) + h.fixed_view::<3, 3>(0, 3) + h.fixed_view::<3, 3>(0, 6);
@@ -240,7 +228,7 @@ mod tests {
             Vector3::new(0.0, 1.732, 0.0),
         ];
         let p = Vector3::new(0.2, 0.1, 0.0);
-        match trilateration_jacobian(&s, &ranges(&s, &p), &TrilaterationConfig::default()) {
+        match trilateration_jacobian(&s, &ranges_to(&s, &p), &TrilaterationConfig::default()) {
             Err(LocalizationError::IllConditioned { value, .. }) => {
                 assert!(value < SINGULAR_DET_TOLERANCE, "{value}")
             }

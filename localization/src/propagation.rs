@@ -7,8 +7,9 @@
 use nalgebra::{Matrix3, Rotation3, SMatrix, Vector3};
 
 use crate::error::LocalizationError;
+use crate::estimator::ensure_finite;
 use crate::jacobian::{SINGULAR_DET_TOLERANCE, inverse_columns};
-use crate::trilateration::{TrilaterationConfig, solve};
+use crate::trilateration::{TrilaterationConfig, ranges_to, solve};
 
 /// The diagonal blocks of `Q_Sigma` (Eq. 6.2): the station position covariances
 /// `Sigma_pi` (Eq. 6.3, m^2) and the range variances `sigma_li^2` (Eq. 6.4, m^2).
@@ -315,6 +316,22 @@ pub fn sep_det(q_t: &Matrix3<f64>) -> Result<f64, LocalizationError> {
     finite_scalar(0.59 * l[(0, 0)] * l[(1, 1)] * l[(2, 2)])
 }
 
+/// Eq. (6.10) ([`sep_det`]) of the `Q_t` that [`trilaterate_with_covariance`] propagates
+/// (Eq. 6.1) for the exact ranges from `stations` to `receiver`: the SEP of a triad at a
+/// receiver estimate.
+///
+/// Errors: those of the trilateration and of [`sep_det`].
+pub fn sep_at(
+    stations: &[Vector3<f64>; 3],
+    receiver: &Vector3<f64>,
+    q: &StationCovariances,
+    config: &TrilaterationConfig,
+) -> Result<f64, LocalizationError> {
+    let ranges_m = ranges_to(stations, receiver);
+    let fix = trilaterate_with_covariance(stations, &ranges_m, q, config)?;
+    sep_det(&fix.covariance)
+}
+
 /// `R Q R^T` (footnote 1 of Fig. 6.4), symmetrised.
 pub fn rotate_covariance(q: &Matrix3<f64>, rotation: &Rotation3<f64>) -> Matrix3<f64> {
     let r = rotation.matrix();
@@ -347,13 +364,8 @@ fn finite_scalar(v: f64) -> Result<f64, LocalizationError> {
 
 #[inline]
 fn finite(m: Matrix3<f64>) -> Result<Matrix3<f64>, LocalizationError> {
-    if m.iter().all(|v| v.is_finite()) {
-        Ok(m)
-    } else {
-        Err(LocalizationError::NonFinite {
-            what: "Q_t overflows",
-        })
-    }
+    ensure_finite(&m, "Q_t overflows")?;
+    Ok(m)
 }
 
 #[cfg(test)]
@@ -363,14 +375,6 @@ mod tests {
     use crate::jacobian::trilateration_jacobian;
     use rand::rngs::Xoshiro256PlusPlus;
     use rand::{RngExt, SeedableRng};
-
-    fn ranges(stations: &[Vector3<f64>; 3], p: &Vector3<f64>) -> [f64; 3] {
-        [
-            (p - stations[0]).norm(),
-            (p - stations[1]).norm(),
-            (p - stations[2]).norm(),
-        ]
-    }
 
     /// Fig. 6.4: equilateral triangle of side 3 m centred at the origin.
     fn fig_6_4() -> ([Vector3<f64>; 3], StationCovariances) {
@@ -403,7 +407,7 @@ mod tests {
             Vector3::new(3.0, -2.0, 2.0),
             Vector3::new(-6.0, 1.0, 2.0),
         ] {
-            let l = ranges(&s, &p);
+            let l = ranges_to(&s, &p);
             let h = trilateration_jacobian(&s, &l, &cfg).unwrap();
             let full = propagate_covariance(&h, &q);
             // Reference with the explicit 12x12 Q_Sigma.
@@ -437,7 +441,7 @@ mod tests {
         let mut last_trace = 0.0;
         for x in [0.0, 2.0, 4.0, 8.0] {
             let p = Vector3::new(x, 0.0, 2.0);
-            let fix = trilaterate_with_covariance(&s, &ranges(&s, &p), &q, &cfg).unwrap();
+            let fix = trilaterate_with_covariance(&s, &ranges_to(&s, &p), &q, &cfg).unwrap();
             let c = fix.covariance;
             assert_eq!(c, c.transpose(), "symmetric");
             let eig = c.symmetric_eigenvalues();
@@ -457,7 +461,7 @@ mod tests {
         q.range_var_m2 = [0.0; 3];
         let p = Vector3::new(0.4, 0.3, 2.0);
         let fix =
-            trilaterate_with_covariance(&s, &ranges(&s, &p), &q, &TrilaterationConfig::default()).unwrap();
+            trilaterate_with_covariance(&s, &ranges_to(&s, &p), &q, &TrilaterationConfig::default()).unwrap();
         let eig = fix.covariance.symmetric_eigenvalues();
         assert!(
             eig.min() >= -1e-15 * eig.max() && eig.max() > 0.0,
@@ -472,8 +476,8 @@ mod tests {
             stations: [Matrix3::zeros(); 3],
             range_var_m2: [0.0; 3],
         };
-        let fix =
-            trilaterate_with_covariance(&s, &ranges(&s, &p), &zero, &TrilaterationConfig::default()).unwrap();
+        let fix = trilaterate_with_covariance(&s, &ranges_to(&s, &p), &zero, &TrilaterationConfig::default())
+            .unwrap();
         assert_eq!(fix.covariance, Matrix3::zeros());
         assert_eq!(sep_cholesky(&fix.covariance).unwrap(), 0.0);
     }
@@ -488,7 +492,7 @@ mod tests {
             range_var_m2: [sr * sr; 3],
         };
         let p = Vector3::new(0.5, -0.2, 1.5);
-        let l = ranges(&s, &p);
+        let l = ranges_to(&s, &p);
         let fix = trilaterate_with_covariance(&s, &l, &q, &TrilaterationConfig::default()).unwrap();
         let j = Matrix3::from_rows(&[
             (p - s[0]).transpose(),
@@ -721,7 +725,7 @@ mod tests {
     fn invalid_covariances_are_typed_errors() {
         let (s, q) = fig_6_4();
         let p = Vector3::new(0.0, 0.0, 2.0);
-        let l = ranges(&s, &p);
+        let l = ranges_to(&s, &p);
         let cfg = TrilaterationConfig::default();
         let mut bad = q;
         bad.range_var_m2[1] = -1.0;

@@ -15,7 +15,7 @@ use std::fmt;
 use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;
 
-use crate::propagation::{StationCovariances, dop, sep_det, trilaterate_with_covariance};
+use crate::propagation::{StationCovariances, dop, sep_at};
 use crate::trilateration::TrilaterationConfig;
 use crate::{LocalizationError, Result};
 
@@ -316,9 +316,7 @@ impl TriadScorer for GeometryScorer<'_> {
 
     fn sep(&self, triad: &Triad, stations: &[Vector3<f64>; 3], receiver: &Vector3<f64>) -> Result<f64> {
         let q = self.covariances(triad)?;
-        let ranges_m = stations.map(|p| (receiver - p).norm());
-        let fix = trilaterate_with_covariance(stations, &ranges_m, &q, &self.trilateration)?;
-        sep_det(&fix.covariance)
+        sep_at(stations, receiver, &q, &self.trilateration)
     }
 
     fn solvability(

@@ -295,28 +295,33 @@ pub(crate) fn solve(
     })
 }
 
-#[cfg(test)]
-#[allow(clippy::unwrap_used, clippy::expect_used)]
-mod tests {
-    use super::*;
-    use crate::cayley_menger::k_factors;
+/// The exact ranges `|p_u - p_i|` from the three stations to the receiver `p_u`: the
+/// measurements that trilateration (Alg. 2) inverts.
+pub fn ranges_to(stations: &[Vector3<f64>; 3], receiver: &Vector3<f64>) -> [f64; 3] {
+    stations.map(|p| (receiver - p).norm())
+}
 
-    fn ranges(stations: &[Vector3<f64>; 3], p: &Vector3<f64>) -> [f64; 3] {
-        [
-            (p - stations[0]).norm(),
-            (p - stations[1]).norm(),
-            (p - stations[2]).norm(),
-        ]
-    }
+/// What the unit tests of trilateration and of its solvability share.
+#[cfg(test)]
+pub(crate) mod test_support {
+    use nalgebra::Vector3;
 
     /// Equilateral triangle of side 3 m centred at the origin (Fig. 3.8, Fig. 6.4), CCW from above.
-    fn equilateral() -> [Vector3<f64>; 3] {
+    pub(crate) fn equilateral() -> [Vector3<f64>; 3] {
         [
             Vector3::new(-1.4982, -0.8650, 0.0),
             Vector3::new(1.4982, -0.8650, 0.0),
             Vector3::new(0.0, 1.7300, 0.0),
         ]
     }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+mod tests {
+    use super::test_support::equilateral;
+    use super::*;
+    use crate::cayley_menger::k_factors;
 
     fn tilted() -> [Vector3<f64>; 3] {
         // Eq. (3.18)-(3.20)
@@ -387,9 +392,9 @@ mod tests {
         let s = equilateral();
         let p = Vector3::new(0.2, -0.3, 2.0);
         let cfg = TrilaterationConfig::default();
-        let ccw = trilaterate(&s, &ranges(&s, &p), &cfg).unwrap();
+        let ccw = trilaterate(&s, &ranges_to(&s, &p), &cfg).unwrap();
         let cw_s = [s[0], s[2], s[1]];
-        let cw = trilaterate(&cw_s, &ranges(&cw_s, &p), &cfg).unwrap();
+        let cw = trilaterate(&cw_s, &ranges_to(&cw_s, &p), &cfg).unwrap();
         assert!(
             (ccw.position - p).norm() < 1e-12,
             "CCW {:?} vs {p:?}",
@@ -415,7 +420,7 @@ mod tests {
         assert!(below.z < -1.0, "mirror image is below: {below:?}");
         for order in [[0, 1, 2], [0, 2, 1], [2, 1, 0]] {
             let t = [s[order[0]], s[order[1]], s[order[2]]];
-            let r = ranges(&t, &above);
+            let r = ranges_to(&t, &above);
             let up = trilaterate(
                 &t,
                 &r,
@@ -449,7 +454,7 @@ mod tests {
         let deep = Vector3::new(-0.4, 0.5, -3.0);
         let got = trilaterate(
             &s,
-            &ranges(&s, &deep),
+            &ranges_to(&s, &deep),
             &TrilaterationConfig {
                 side: Side::Below,
                 ..Default::default()
@@ -471,7 +476,7 @@ mod tests {
             Vector3::new(-8.0, 0.5, 3.0),
             Vector3::new(0.0, -20.0, 0.7),
         ] {
-            let t = trilaterate(&s, &ranges(&s, &p), &TrilaterationConfig::default()).unwrap();
+            let t = trilaterate(&s, &ranges_to(&s, &p), &TrilaterationConfig::default()).unwrap();
             assert!((t.position - p).norm() < 1e-10, "{:?} vs {p:?}", t.position);
             assert!(
                 t.k1 + t.k2 > 1.0 || t.k1 < 0.0 || t.k2 < 0.0,
@@ -486,7 +491,7 @@ mod tests {
     fn vector_form_equals_cayley_menger_form() {
         let s = tilted();
         let p = Vector3::new(0.7, -0.4, 1.8);
-        let r = ranges(&s, &p);
+        let r = ranges_to(&s, &p);
         let t = trilaterate(&s, &r, &TrilaterationConfig::default()).unwrap();
         let (k1, k2, k3_abs) = k_factors(&s, &r).unwrap();
         assert!((t.k1 - k1).abs() < 1e-12, "k1 vector {} CM {}", t.k1, k1);
@@ -518,7 +523,7 @@ mod tests {
         let scale = 1e-6;
         let tiny = equilateral().map(|p| p * scale);
         let p = Vector3::new(0.1, 0.2, 1.0) * scale;
-        let t = trilaterate(&tiny, &ranges(&tiny, &p), &cfg).unwrap();
+        let t = trilaterate(&tiny, &ranges_to(&tiny, &p), &cfg).unwrap();
         assert!(
             (t.position - p).norm() < 1e-12 * scale,
             "{:?} vs {p:?}",
@@ -605,7 +610,7 @@ mod tests {
             Vector3::new(0.0, 0.0, 1.0),
         ];
         let p = Vector3::new(0.3, 1.0, 0.3);
-        match trilaterate(&vertical, &ranges(&vertical, &p), &cfg) {
+        match trilaterate(&vertical, &ranges_to(&vertical, &p), &cfg) {
             Err(LocalizationError::VerticalBasePlane { normal_z }) => assert!(normal_z.abs() < 1e-15),
             other => panic!("expected VerticalBasePlane, got {other:?}"),
         }
@@ -615,7 +620,7 @@ mod tests {
     fn receiver_in_base_plane_has_zero_height() {
         let s = equilateral();
         let p = Vector3::new(0.3, 0.1, 0.0);
-        let t = trilaterate(&s, &ranges(&s, &p), &TrilaterationConfig::default()).unwrap();
+        let t = trilaterate(&s, &ranges_to(&s, &p), &TrilaterationConfig::default()).unwrap();
         assert!((t.position - p).norm() < 1e-7, "{:?} vs {p:?}", t.position);
         assert!(t.k3.abs() < 1e-7, "k3 {}", t.k3);
     }

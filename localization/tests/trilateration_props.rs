@@ -9,7 +9,9 @@ use localization::propagation::{
     StationCovariances, covariance_from_sigmas, dop, propagate_covariance, propagate_covariance_checked,
     rotate_covariance, sep_cholesky, sep_det, trilaterate_with_covariance,
 };
-use localization::trilateration::{Side, TrilaterationConfig, sphere_intersection_radius, trilaterate};
+use localization::trilateration::{
+    Side, TrilaterationConfig, ranges_to, sphere_intersection_radius, trilaterate,
+};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use proptest::prelude::*;
 
@@ -94,14 +96,6 @@ fn scene() -> impl Strategy<Value = Scene> {
         )
 }
 
-fn ranges(stations: &[Vector3<f64>; 3], p: &Vector3<f64>) -> [f64; 3] {
-    [
-        (p - stations[0]).norm(),
-        (p - stations[1]).norm(),
-        (p - stations[2]).norm(),
-    ]
-}
-
 /// Values that break naive code: NaN, infinities, overflow-prone and underflow-prone magnitudes.
 fn hostile() -> BoxedStrategy<f64> {
     prop_oneof![
@@ -147,7 +141,7 @@ proptest! {
 
     #[test]
     fn round_trip_recovers_receiver_to_1e9_of_scale(s in scene()) {
-        let l = ranges(&s.stations, &s.receiver);
+        let l = ranges_to(&s.stations, &s.receiver);
         let cfg = TrilaterationConfig { side: s.side, ..Default::default() };
         let t = trilaterate(&s.stations, &l, &cfg).unwrap();
         let err = (t.position - s.receiver).norm();
@@ -169,7 +163,7 @@ proptest! {
 
     #[test]
     fn covariance_fast_path_is_symmetric_psd_on_random_scenes(s in scene(), sig in prop::array::uniform3(0.0f64..0.2), yaw in -3.2f64..3.2) {
-        let l = ranges(&s.stations, &s.receiver);
+        let l = ranges_to(&s.stations, &s.receiver);
         let cfg = TrilaterationConfig { side: s.side, ..Default::default() };
         let q = StationCovariances {
             stations: [

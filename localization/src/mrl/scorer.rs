@@ -1,7 +1,7 @@
 //! The triad scores of one MRL step (DOP, SEP, solvability), restricted to the
 //! robots that have a valid camera range at that step.
 
-use crate::propagation::{StationCovariances, dop, sep_det, trilaterate_with_covariance};
+use crate::propagation::{StationCovariances, dop, sep_at};
 use crate::solvability::{TriadUncertainty, solvability_exact};
 use crate::triad::{Triad, TriadScorer};
 use crate::trilateration::TrilaterationConfig;
@@ -49,9 +49,7 @@ impl TriadScorer for StepScorer<'_> {
             stations: [self.station_cov[a], self.station_cov[b], self.station_cov[c]],
             range_var_m2: [a, b, c].map(|i| self.sigma_m[i] * self.sigma_m[i]),
         };
-        let ranges_m = stations.map(|p| (receiver - p).norm());
-        let fix = trilaterate_with_covariance(stations, &ranges_m, &q, &self.trilateration)?;
-        sep_det(&fix.covariance)
+        sep_at(stations, receiver, &q, &self.trilateration)
     }
 
     fn solvability(

@@ -353,14 +353,7 @@ pub(crate) fn finish(p: f64) -> Result<f64> {
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
-
-    fn equilateral() -> [Vector3<f64>; 3] {
-        [
-            Vector3::new(-1.4982, -0.8650, 0.0),
-            Vector3::new(1.4982, -0.8650, 0.0),
-            Vector3::new(0.0, 1.7300, 0.0),
-        ]
-    }
+    use crate::trilateration::test_support::equilateral;
 
     #[test]
     fn side_sigma_is_sqrt2_sigma_p_for_planar_isotropic_noise() {

@@ -21,19 +21,23 @@ pub fn det3(s12: f64, s13: f64, s23: f64) -> f64 {
 /// (the expansion of the 5x5 bordered determinant), so it costs about 40 flops.
 #[inline]
 pub fn det4(s12: f64, s13: f64, s23: f64, r1: f64, r2: f64, r3: f64) -> f64 {
+    // 36 V^2 = 144 V^2 / 4
+    0.25 * det4_times_4(s12, s13, s23, r1, r2, r3)
+}
+
+/// `4 D(p1,p2,p3,pu) = 144 V^2`, Eq. (A.5) times 4 ([`det4`]), from the same squared lengths.
+#[inline]
+pub(crate) fn det4_times_4(s12: f64, s13: f64, s23: f64, r1: f64, r2: f64, r3: f64) -> f64 {
     // 288 V^2 = |CM_5x5| ; D = |CM| / 8. Expansion (Sommerville) written as
     // 144 V^2 = sum of the products below, with a = s23, b = s13, c = s12 the
     // base sides opposite r1, r2, r3.
     let (a, b, c) = (s23, s13, s12);
     let (p, q, r) = (r1, r2, r3);
-    let v144 =
-        a * p * (b + c + q + r - a - p) + b * q * (a + c + p + r - b - q) + c * r * (a + b + p + q - c - r)
-            - a * b * c
-            - a * q * r
-            - b * p * r
-            - c * p * q;
-    // 36 V^2 = 144 V^2 / 4
-    0.25 * v144
+    a * p * (b + c + q + r - a - p) + b * q * (a + c + p + r - b - q) + c * r * (a + b + p + q - c - r)
+        - a * b * c
+        - a * q * r
+        - b * p * r
+        - c * p * q
 }
 
 /// Eq. (A.9): `D(p1,p2,p3; p1,p3,pu)`, the numerator of k1 (Eq. 3.6).

@@ -169,20 +169,7 @@ impl TriadBank {
     pub fn solvability_exact_mc(&self, receiver: &Vector3<f64>) -> Result<f64> {
         let l = self.triad.ranges(receiver)?;
         let slack = self.triad.det4_slack(receiver, &l);
-        let sl = self.triad.sigma_l;
-        let [z1, z2, z3] = &self.z;
-        let ok: usize = self
-            .s12
-            .iter()
-            .zip(&self.s13)
-            .zip(&self.s23)
-            .zip(z1.iter().zip(z2).zip(z3))
-            .map(|(((&s12, &s13), &s23), ((&a, &b), &c))| {
-                let r = [l[0] + sl * a, l[1] + sl * b, l[2] + sl * c].map(range_sq);
-                usize::from(height_exists(&[s12, s13, s23], &r, slack))
-            })
-            .sum();
-        finish(ok as f64 / self.s12.len() as f64)
+        self.fraction(&l, |s, r| height_exists(s, r, slack))
     }
 
     /// [`super::solvability_pairwise_mc`] on the bank's draws: the fraction in
@@ -190,6 +177,12 @@ impl TriadBank {
     /// negative. Errors as [`Self::solvability_exact_mc`].
     pub fn solvability_pairwise_mc(&self, receiver: &Vector3<f64>) -> Result<f64> {
         let l = self.triad.ranges(receiver)?;
+        self.fraction(&l, pairs_intersect)
+    }
+
+    /// The fraction of the bank's draws that pass `test` (squared sides `[s12, s13, s23]`,
+    /// squared noisy ranges), the noisy ranges being `l + sigma_l z` about the exact ranges `l`.
+    fn fraction(&self, l: &[f64; 3], test: impl Fn(&[f64; 3], &[f64; 3]) -> bool) -> Result<f64> {
         let sl = self.triad.sigma_l;
         let [z1, z2, z3] = &self.z;
         let ok: usize = self
@@ -200,7 +193,7 @@ impl TriadBank {
             .zip(z1.iter().zip(z2).zip(z3))
             .map(|(((&s12, &s13), &s23), ((&a, &b), &c))| {
                 let r = [l[0] + sl * a, l[1] + sl * b, l[2] + sl * c].map(range_sq);
-                usize::from(pairs_intersect(&[s12, s13, s23], &r))
+                usize::from(test(&[s12, s13, s23], &r))
             })
             .sum();
         finish(ok as f64 / self.s12.len() as f64)

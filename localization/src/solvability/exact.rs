@@ -7,6 +7,7 @@ use nalgebra::Vector3;
 use super::gauss::norm_cdf;
 use super::noise::{TriadUncertainty, finish};
 use crate::Result;
+use crate::cayley_menger::det4_times_4;
 
 /// Below this skewness the distribution is taken as Gaussian.
 const GAUSSIAN_SKEW: f64 = 1e-4;
@@ -81,12 +82,7 @@ pub(crate) fn height_cumulants(t: &TriadUncertainty, l: &[f64; 3]) -> [f64; 3] {
     let [p, q, r] = [l[0] * l[0], l[1] * l[1], l[2] * l[2]];
 
     // E = 4 D(p1,p2,p3,pu) (crate::cayley_menger::det4), its gradient and Hessian.
-    let e =
-        a * p * (b + c + q + r - a - p) + b * q * (a + c + p + r - b - q) + c * r * (a + b + p + q - c - r)
-            - a * b * c
-            - a * q * r
-            - b * p * r
-            - c * p * q;
+    let e = det4_times_4(c, b, a, p, q, r);
     let ea = p * (b + c + q + r - 2.0 * a - p) + b * q + c * r - b * c - q * r;
     let eb = q * (a + c + p + r - 2.0 * b - q) + a * p + c * r - a * c - p * r;
     let ec = r * (a + b + p + q - 2.0 * c - r) + a * p + b * q - a * b - p * q;

@@ -3,8 +3,8 @@
 
 use nalgebra::Vector3;
 
-use super::noise::{TriadUncertainty, finish};
-use super::sampler::{check_samples, count_draws, height_exists};
+use super::noise::TriadUncertainty;
+use super::sampler::{draw_fraction, height_exists};
 use crate::Result;
 
 /// `SM_abc(p_u)` as the fraction of `samples` noisy draws (model of
@@ -35,9 +35,8 @@ pub fn solvability_exact_mc<R: rand::Rng + ?Sized>(
     samples: usize,
     rng: &mut R,
 ) -> Result<f64> {
-    check_samples(samples)?;
-    let l = triad.ranges(receiver)?;
-    let slack = triad.det4_slack(receiver, &l);
-    let ok = count_draws(triad, &l, samples, rng, |s, r| height_exists(s, r, slack));
-    finish(ok as f64 / samples as f64)
+    draw_fraction(triad, receiver, samples, rng, |l| {
+        let slack = triad.det4_slack(receiver, l);
+        move |s: &[f64; 3], r: &[f64; 3]| height_exists(s, r, slack)
+    })
 }

@@ -3,8 +3,8 @@
 
 use nalgebra::Vector3;
 
-use super::noise::{TriadUncertainty, finish};
-use super::sampler::{check_samples, count_draws, pairs_intersect};
+use super::noise::TriadUncertainty;
+use super::sampler::{draw_fraction, pairs_intersect};
 use crate::Result;
 
 /// Eq. (7.2): `SM_abc(p_u)` as the fraction of `samples` draws of noisy
@@ -28,8 +28,5 @@ pub fn solvability_pairwise_mc<R: rand::Rng + ?Sized>(
     samples: usize,
     rng: &mut R,
 ) -> Result<f64> {
-    check_samples(samples)?;
-    let l = triad.ranges(receiver)?;
-    let ok = count_draws(triad, &l, samples, rng, pairs_intersect);
-    finish(ok as f64 / samples as f64)
+    draw_fraction(triad, receiver, samples, rng, |_| pairs_intersect)
 }

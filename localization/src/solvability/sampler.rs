@@ -4,7 +4,7 @@
 use nalgebra::Vector3;
 use rand_distr::{Distribution, StandardNormal};
 
-use super::noise::TriadUncertainty;
+use super::noise::{TriadUncertainty, finish};
 use crate::cayley_menger::{det3, det4};
 use crate::{LocalizationError, Result};
 
@@ -132,6 +132,23 @@ pub(crate) fn count_draws<R: rand::Rng + ?Sized>(
         ok += usize::from(test(&x.side_sq, &x.range_sq));
     }
     ok
+}
+
+/// The fraction of `samples` fresh draws at `receiver` ([`count_draws`]) for which the test
+/// holds that `test_at` makes from the exact ranges: the Monte Carlo solvability `SM_abc(p_u)`
+/// of Ch. 7. Errors: `samples` 0 or above [`MAX_SAMPLES`]; receiver non-finite or beyond
+/// [`super::FAR_RECEIVER_SIDES`].
+pub(crate) fn draw_fraction<R: rand::Rng + ?Sized, T: Fn(&[f64; 3], &[f64; 3]) -> bool>(
+    t: &TriadUncertainty,
+    receiver: &Vector3<f64>,
+    samples: usize,
+    rng: &mut R,
+    test_at: impl FnOnce(&[f64; 3]) -> T,
+) -> Result<f64> {
+    check_samples(samples)?;
+    let l = t.ranges(receiver)?;
+    let ok = count_draws(t, &l, samples, rng, test_at(&l));
+    finish(ok as f64 / samples as f64)
 }
 
 /// Eq. (7.2)/(3.14): every pair of spheres intersects, `D(p_i, p_j, p_u) >= 0`

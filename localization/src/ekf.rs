@@ -95,15 +95,7 @@ mod tests {
 
     use super::*;
     use crate::estimator::PositionEstimator;
-
-    fn start() -> InitialState {
-        InitialState {
-            position: Vector3::new(0.0, 0.0, 1.5),
-            velocity: Vector3::zeros(),
-            position_cov: Matrix3::identity() * 0.01,
-            velocity_cov: Matrix3::identity() * 0.0025,
-        }
-    }
+    use crate::estimator::test_support::start;
 
     #[test]
     fn predict_adds_position_noise_and_resets_velocity_block_as_eq_5_4() {

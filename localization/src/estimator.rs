@@ -838,6 +838,25 @@ impl<T: GaussianEstimator> PositionEstimator for T {
     }
 }
 
+/// What the estimators' unit tests share.
+#[cfg(test)]
+pub(crate) mod test_support {
+    use nalgebra::{Matrix3, Vector3};
+
+    use super::InitialState;
+
+    /// At rest 1.5 m above the origin, with position and velocity standard deviations of
+    /// 0.1 m and 0.05 m/s.
+    pub(crate) fn start() -> InitialState {
+        InitialState {
+            position: Vector3::new(0.0, 0.0, 1.5),
+            velocity: Vector3::zeros(),
+            position_cov: Matrix3::identity() * 0.01,
+            velocity_cov: Matrix3::identity() * 0.0025,
+        }
+    }
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {

@@ -15,16 +15,8 @@ use super::{
     CHUNK, MAX_PARTICLES, PARALLEL_CHUNKS, ParticleFilter, ParticleFilterConfig, Refill, on_awake_pool,
 };
 use crate::LocalizationError;
+use crate::estimator::test_support::start;
 use crate::estimator::{Estimate, GateConfig, InitialState, PositionEstimator, RangeMeasurement};
-
-fn start() -> InitialState {
-    InitialState {
-        position: Vector3::new(0.0, 0.0, 1.5),
-        velocity: Vector3::zeros(),
-        position_cov: Matrix3::identity() * 0.01,
-        velocity_cov: Matrix3::identity() * 0.0025,
-    }
-}
 
 #[test]
 fn weight_of_quad_matches_exp_within_1e_15() {

@@ -5,9 +5,10 @@ use serde::Deserialize;
 
 use crate::LocalizationError;
 use crate::estimator::{
-    GateConfig, GaussianEstimator, GaussianFilter, InitialState, RangeMeasurement, StateMatrix, StateVector,
-    UpdateReport, VelocityModel, trilaterate_triad,
+    GateConfig, InitialState, RangeMeasurement, StateMatrix, StateVector, UpdateReport, VelocityModel,
+    trilaterate_triad,
 };
+use crate::gaussian_filter::{GaussianEstimator, GaussianFilter};
 use crate::trilateration::TrilaterationConfig;
 
 /// Configuration of the [`Ekf`] (thesis defaults).

@@ -15,6 +15,7 @@ pub mod ekf;
 pub mod error;
 pub mod estimator;
 pub mod formation;
+mod gaussian_filter;
 pub mod init;
 pub mod jacobian;
 pub mod metrics;

@@ -7,9 +7,10 @@ use serde::Deserialize;
 
 use crate::LocalizationError;
 use crate::estimator::{
-    ChiSquareGate, GateConfig, GaussianBelief, GaussianEstimator, GaussianFilter, InitialState,
-    RangeMeasurement, StateMatrix, StateVector, UpdateReport, VelocityModel,
+    ChiSquareGate, GateConfig, InitialState, RangeMeasurement, StateMatrix, StateVector, UpdateReport,
+    VelocityModel,
 };
+use crate::gaussian_filter::{GaussianBelief, GaussianEstimator, GaussianFilter};
 
 /// Configuration of the [`RangeEkf`] (thesis defaults for the process model).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]

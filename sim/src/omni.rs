@@ -9,10 +9,11 @@
 //! `mu N_i`. Because the creep law is stiff (a millimetre per second of slip
 //! carries the whole load) it is solved implicitly: the traction impulses of
 //! the three wheels over one physics step are found together with the chassis'
-//! and wheels' velocity changes they cause, by projected Gauss-Seidel on the
-//! soft constraint `slip' - c P = 0` (`slip` the rim speed less the ground speed,
-//! `P` the traction impulse, `c` its compliance: a slipping wheel pushes the ground
-//! forward), each impulse clamped to `mu N_i dt`.
+//! and wheels' velocity changes they cause, from the soft constraint
+//! `slip' - c P = 0` (`slip` the rim speed less the ground speed, `P` the traction
+//! impulse, `c` its compliance: a slipping wheel pushes the ground forward), each
+//! impulse within `mu N_i dt`: by a direct 3x3 solve where no wheel reaches its
+//! limit, by projected Gauss-Seidel where one does.
 //! The solve is exact for the planar rigid chassis and unconditionally stable.
 //!
 //! The wheel spin `w_i` is a state of its own, driven by the motor torque and
@@ -23,7 +24,7 @@
 //! wheel's effective rolling radius wanders a little about its true radius as the
 //! wheel rolls on (`worlds::WheelContact`), so calibrated odometry still drifts.
 
-use nalgebra::{Vector2, Vector3};
+use nalgebra::{Matrix3, Vector2, Vector3};
 use rand_distr::{Distribution, StandardNormal};
 use worlds::WheelContact;
 
@@ -93,7 +94,7 @@ pub const DEFAULT_CREEP_STIFFNESS_N_S_PER_M: f64 = 5000.0;
 /// robot at rest feels none and the force stays smooth.
 const ROLLING_FADE_MPS: f64 = 0.005;
 
-/// Number of Gauss-Seidel sweeps of the traction solve.
+/// Number of Gauss-Seidel sweeps of the traction solve when a wheel reaches its Coulomb limit.
 const SWEEPS: usize = 12;
 
 /// Solves the traction of three omni wheels over one step of `dt_s`.
@@ -151,31 +152,60 @@ pub fn solve_traction(
     v += resist_force * (dt_s * inv_m);
     wz += resist_torque * dt_s * inv_i;
 
-    // Effective inverse mass of each soft constraint along the slip direction.
     let compliance = 1.0 / (creep_stiffness.max(1e-9) * dt_s);
+    let limit: [f64; 3] = core::array::from_fn(|i| (loads[i].mu * loads[i].normal_n).max(0.0) * dt_s);
+    let mut impulse = [0.0f64; 3];
+    let mut saturated = [false; 3];
+    // Impulse `applied` of wheel `i` along its rim direction on the chassis, reaction on its rim.
+    let apply = |i: usize, applied: f64, v: &mut Vector2<f64>, wz: &mut f64, spin: &mut [f64; 3]| {
+        *v += d[i] * (applied * inv_m);
+        *wz += rxd[i] * applied * inv_i;
+        spin[i] -= applied * wheels[i].radius_m / wheels[i].inertia_kg_m2;
+    };
+
+    // The impulses solve `(A + c I) P = slip_0`: `slip_0` the free slips, `A` the slips' response
+    // to unit impulses (the wheels' spin inertia, the chassis' mass and inertia), `c` the
+    // compliance. Where no impulse reaches its Coulomb limit that is the answer, solved directly.
+    let mut system = Matrix3::zeros();
+    let mut free_slip = Vector3::zeros();
+    for i in 0..3 {
+        let radius = wheels[i].radius_m;
+        free_slip[i] = radius * spin[i] - (d[i].dot(&v) + wz * rxd[i]);
+        for j in 0..3 {
+            system[(i, j)] = d[i].dot(&d[j]) * inv_m + rxd[i] * rxd[j] * inv_i;
+        }
+        system[(i, i)] += radius * radius / wheels[i].inertia_kg_m2 + compliance;
+    }
+    let direct = system
+        .lu()
+        .solve(&free_slip)
+        .filter(|p| (0..3).all(|i| p[i].is_finite() && p[i].abs() < limit[i]));
+    if let Some(p) = direct {
+        for i in 0..3 {
+            impulse[i] = p[i];
+            apply(i, p[i], &mut v, &mut wz, &mut spin);
+        }
+    }
+
+    // Otherwise projected Gauss-Seidel with the impulses clamped to `mu N dt`: `k` is each soft
+    // constraint's effective inverse mass along its slip direction.
     let mut k = [0.0; 3];
     for i in 0..3 {
         let radius = wheels[i].radius_m;
         k[i] = radius * radius / wheels[i].inertia_kg_m2 + inv_m + rxd[i] * rxd[i] * inv_i + compliance;
     }
-
-    let mut impulse = [0.0f64; 3];
-    let mut saturated = [false; 3];
-    for _ in 0..SWEEPS {
+    let sweeps = if direct.is_some() { 0 } else { SWEEPS };
+    for _ in 0..sweeps {
         for i in 0..3 {
             let ground = d[i].dot(&v) + wz * rxd[i];
             let slip = wheels[i].radius_m * spin[i] - ground;
             // Soft constraint: slip' - compliance * P = 0.
             let delta = (slip - compliance * impulse[i]) / k[i];
-            let limit = (loads[i].mu * loads[i].normal_n).max(0.0) * dt_s;
-            let new = (impulse[i] + delta).clamp(-limit, limit);
-            saturated[i] = (new.abs() - limit).abs() <= 1e-12 * limit.max(1e-30) && limit > 0.0;
+            let new = (impulse[i] + delta).clamp(-limit[i], limit[i]);
+            saturated[i] = (new.abs() - limit[i]).abs() <= 1e-12 * limit[i].max(1e-30) && limit[i] > 0.0;
             let applied = new - impulse[i];
             impulse[i] = new;
-            // Impulse `applied` along d on the chassis, reaction on the wheel rim.
-            v += d[i] * (applied * inv_m);
-            wz += rxd[i] * applied * inv_i;
-            spin[i] -= applied * wheels[i].radius_m / wheels[i].inertia_kg_m2;
+            apply(i, applied, &mut v, &mut wz, &mut spin);
         }
     }
 
@@ -365,6 +395,31 @@ mod tests {
             huge.rim_force_n[0]
         );
         assert!(huge.slip_mps[0] > 0.1, "slip {}", huge.slip_mps[0]);
+    }
+
+    #[test]
+    fn a_gripping_wheel_satisfies_the_creep_law_exactly() {
+        // Three wheels driven unevenly while the chassis turns: every wheel grips, and after the
+        // step each slip is its traction over the creep stiffness, to rounding.
+        let w = wheels();
+        let ch = chassis(Vector3::new(0.05, -0.02, 0.3));
+        let step = solve_traction(
+            &w,
+            &ch,
+            &loads(0.8, [0.02, -0.01, 0.005]),
+            [1.0, -2.0, 0.5],
+            0.002,
+            DEFAULT_CREEP_STIFFNESS_N_S_PER_M,
+        );
+        assert_eq!(step.saturated, [false; 3]);
+        for i in 0..3 {
+            let creep = step.rim_force_n[i] / DEFAULT_CREEP_STIFFNESS_N_S_PER_M;
+            assert!(
+                (step.slip_mps[i] - creep).abs() <= 1e-12 * creep.abs().max(1e-6),
+                "wheel {i}: slip {} m/s, force / stiffness {creep} m/s",
+                step.slip_mps[i]
+            );
+        }
     }
 
     #[test]

@@ -30,7 +30,7 @@ pub use frames::{
     FormationFrame, Frame, LaserScanFrame, LogEvent, LogLevel, Mat3, MeasurementUsed, MetricsFrame,
     MrlInputRecord, MrlInputsFrame, MrlStepFrame, Pose2, Pose3, RangeInput, RecordedCheck,
     RobotEstimateFrame, RobotInfo, RobotMetrics, RunHeader, SolvabilitySliceFrame, TriadChoice, TruthFrame,
-    UpdateOutcome, UpdateReportRecord, Vec3, WallInfo,
+    Vec3, WallInfo,
 };
 pub use mcap_blueprint::{MCAP_SCENE_VIEW, MCAP_TIMELINE, write_mcap_blueprint};
 pub use mcap_integrity::{Damage, DamagedPart};

@@ -8,13 +8,17 @@
 
 use prost::Message;
 
+use localization::LocalizationError;
+use localization::estimator::UpdateReport;
+use localization::mrl::UpdateOutcome;
+
 use crate::codec::schema_name;
 
 use crate::frames::{
     Belief, CameraRangeFrame, EstimatorMetrics, EstimatorState, FixFailureCounts, FixInput, FloorPatchInfo,
     FormationFrame, Mat3, MeasurementUsed, MetricsFrame, MrlInputRecord, MrlInputsFrame, MrlStepFrame, Pose2,
     Pose3, RangeInput, RecordedCheck, RobotEstimateFrame, RobotInfo, RobotMetrics, RunHeader, TriadChoice,
-    TruthFrame, UpdateOutcome, UpdateReportRecord, WallInfo,
+    TruthFrame, WallInfo,
 };
 
 /// The prost types generated from `proto/mrl.proto` (package `mrl`), for readers that want
@@ -399,8 +403,50 @@ fn range_input_from(r: &proto::RangeInput) -> Result<RangeInput, String> {
     })
 }
 
-fn fill_estimator_state(e: &EstimatorState, m: &mut proto::EstimatorState) {
+/// An update's outcome as its protobuf oneof. A failure is recorded as its error's message;
+/// a failure read back from a recording ([`LocalizationError::Recorded`]) as the message it
+/// holds, so that it is recorded again unchanged.
+fn outcome_msg(u: &UpdateOutcome) -> proto::estimator_state::Outcome {
     use proto::estimator_state::Outcome;
+    match u {
+        UpdateOutcome::Accepted(r) => Outcome::Accepted(proto::UpdateReport {
+            nis: r.nis,
+            dof: r.dof as u32,
+            accepted: r.accepted as u32,
+            rejected: r.rejected as u32,
+            ess: r.ess,
+            recovered: r.recovered,
+        }),
+        UpdateOutcome::Gated { nis, threshold } => Outcome::Gated(proto::Gated {
+            nis: *nis,
+            threshold: *threshold,
+        }),
+        UpdateOutcome::Failed(LocalizationError::Recorded { message }) => Outcome::Failed(message.clone()),
+        UpdateOutcome::Failed(e) => Outcome::Failed(e.to_string()),
+    }
+}
+
+/// A recorded outcome back: a failure as [`LocalizationError::Recorded`] with its message.
+fn outcome_from(o: proto::estimator_state::Outcome) -> UpdateOutcome {
+    use proto::estimator_state::Outcome;
+    match o {
+        Outcome::Accepted(r) => UpdateOutcome::Accepted(UpdateReport {
+            nis: r.nis,
+            dof: r.dof as usize,
+            accepted: r.accepted as usize,
+            rejected: r.rejected as usize,
+            ess: r.ess,
+            recovered: r.recovered,
+        }),
+        Outcome::Gated(g) => UpdateOutcome::Gated {
+            nis: g.nis,
+            threshold: g.threshold,
+        },
+        Outcome::Failed(message) => UpdateOutcome::Failed(LocalizationError::Recorded { message }),
+    }
+}
+
+fn fill_estimator_state(e: &EstimatorState, m: &mut proto::EstimatorState) {
     set_str(&mut m.name, &e.name);
     fill_opt(&mut m.reset, e.reset.as_ref(), fill_belief);
     m.predicted = e.predicted;
@@ -409,28 +455,12 @@ fn fill_estimator_state(e: &EstimatorState, m: &mut proto::EstimatorState) {
         MeasurementUsed::Fix => proto::MeasurementUsed::Fix,
         MeasurementUsed::Ranges => proto::MeasurementUsed::Ranges,
     } as i32;
-    m.outcome = match &e.outcome {
-        UpdateOutcome::NotUpdated => None,
-        UpdateOutcome::Accepted(r) => Some(Outcome::Accepted(proto::UpdateReport {
-            nis: r.nis,
-            dof: r.dof,
-            accepted: r.accepted,
-            rejected: r.rejected,
-            ess: r.ess,
-            recovered: r.recovered,
-        })),
-        UpdateOutcome::Gated { nis, threshold } => Some(Outcome::Gated(proto::Gated {
-            nis: *nis,
-            threshold: *threshold,
-        })),
-        UpdateOutcome::Failed { error } => Some(Outcome::Failed(error.clone())),
-    };
+    m.outcome = e.outcome.as_ref().map(outcome_msg);
     fill_opt(&mut m.belief, e.belief.as_ref(), fill_belief);
     m.nees = e.nees;
 }
 
 fn estimator_state_from(e: proto::EstimatorState) -> Result<EstimatorState, String> {
-    use proto::estimator_state::Outcome;
     let measurement = match proto::MeasurementUsed::try_from(e.measurement) {
         Ok(proto::MeasurementUsed::None) => MeasurementUsed::None,
         Ok(proto::MeasurementUsed::Fix) => MeasurementUsed::Fix,
@@ -441,22 +471,7 @@ fn estimator_state_from(e: proto::EstimatorState) -> Result<EstimatorState, Stri
         reset: e.reset.as_ref().map(|b| belief_from(b, "reset")).transpose()?,
         predicted: e.predicted,
         measurement,
-        outcome: match e.outcome {
-            None => UpdateOutcome::NotUpdated,
-            Some(Outcome::Accepted(r)) => UpdateOutcome::Accepted(UpdateReportRecord {
-                nis: r.nis,
-                dof: r.dof,
-                accepted: r.accepted,
-                rejected: r.rejected,
-                ess: r.ess,
-                recovered: r.recovered,
-            }),
-            Some(Outcome::Gated(g)) => UpdateOutcome::Gated {
-                nis: g.nis,
-                threshold: g.threshold,
-            },
-            Some(Outcome::Failed(error)) => UpdateOutcome::Failed { error },
-        },
+        outcome: e.outcome.map(outcome_from),
         belief: e.belief.as_ref().map(|b| belief_from(b, "belief")).transpose()?,
         nees: e.nees,
         name: e.name,
@@ -747,17 +762,17 @@ mod tests {
             reset: None,
             predicted: true,
             measurement: MeasurementUsed::Fix,
-            outcome: UpdateOutcome::Gated {
+            outcome: Some(UpdateOutcome::Gated {
                 nis: f64::NAN,
                 threshold: f64::INFINITY,
-            },
+            }),
             belief: None,
             nees: Some(-0.0),
         };
         let mut msg = proto::EstimatorState::default();
         fill_estimator_state(&state, &mut msg);
         let back = estimator_state_from(msg).unwrap();
-        let UpdateOutcome::Gated { nis, threshold } = back.outcome else {
+        let Some(UpdateOutcome::Gated { nis, threshold }) = back.outcome else {
             panic!("{:?}", back.outcome)
         };
         assert!(nis.is_nan() && threshold == f64::INFINITY);
@@ -773,7 +788,7 @@ mod tests {
         }
     }
 
-    fn step(ranges: usize, reset: bool, outcome: UpdateOutcome) -> MrlStepFrame {
+    fn step(ranges: usize, reset: bool, outcome: Option<UpdateOutcome>) -> MrlStepFrame {
         MrlStepFrame {
             t_ns: 10,
             step: 1,
@@ -813,16 +828,16 @@ mod tests {
 
     #[test]
     fn a_reused_message_encodes_exactly_like_a_fresh_one() {
-        let gated = UpdateOutcome::Gated {
+        let gated = Some(UpdateOutcome::Gated {
             nis: 30.0,
             threshold: 11.3,
-        };
-        let failed = UpdateOutcome::Failed {
-            error: "degenerate".into(),
-        };
+        });
+        let failed = Some(UpdateOutcome::Failed(LocalizationError::Recorded {
+            message: "degenerate".into(),
+        }));
         let frames = [
             step(3, true, gated.clone()),
-            step(1, false, UpdateOutcome::NotUpdated),
+            step(1, false, None),
             step(4, true, failed),
             step(0, false, gated),
         ];

@@ -11,6 +11,7 @@ use foxglove::Decode;
 use foxglove::schemas::{
     FrameTransforms, Grid, LaserScan, Log, Odometry, PointCloud, PoseInFrame, PosesInFrame, SceneUpdate,
 };
+use localization::mrl::UpdateOutcome;
 use prost_reflect::{DescriptorPool, DynamicMessage, Value};
 use recordings::codec::topic;
 use recordings::prelude::*;
@@ -279,7 +280,7 @@ fn mrl_steps_and_record_frames_round_trip_bit_exact() {
         .mrl_steps
         .iter()
         .flat_map(|s| &s.estimators)
-        .any(|e| matches!(e.outcome, UpdateOutcome::Gated { nis, .. } if nis.is_nan()));
+        .any(|e| matches!(e.outcome, Some(UpdateOutcome::Gated { nis, .. }) if nis.is_nan()));
     assert!(gated_nan, "a gated NaN NIS was written and must come back");
     let pick = |k: fn(&AnyFrame) -> Option<String>| f.iter().filter_map(k).collect::<Vec<_>>();
     let truth = pick(|x| {

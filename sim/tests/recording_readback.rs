@@ -6,7 +6,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use localization::LocalizationError;
-use recordings::{McapReader, MeasurementUsed, UpdateOutcome as Recorded};
+use recordings::{McapReader, MeasurementUsed};
 use sim::mrl::UpdateOutcome;
 use sim::record::step_output;
 
@@ -51,9 +51,9 @@ fn recorded_steps_read_back_or_fail_with_the_reason() {
 
     let mut failed = with_ranges.clone();
     failed.estimators[0].measurement = MeasurementUsed::Fix;
-    failed.estimators[0].outcome = Recorded::Failed {
-        error: "singular innovation covariance".into(),
-    };
+    failed.estimators[0].outcome = Some(UpdateOutcome::Failed(LocalizationError::Recorded {
+        message: "singular innovation covariance".into(),
+    }));
     let out = step_output(&failed, header).unwrap();
     match &out.estimators[0].fix_update {
         Some(UpdateOutcome::Failed(LocalizationError::Recorded { message })) => {

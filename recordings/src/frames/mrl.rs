@@ -3,6 +3,7 @@
 use super::check::{Checker, finite, finite_belief, finite_m3};
 use super::{Frame, Mat3, RunHeader, Vec3};
 use crate::RecordingError;
+use localization::mrl::UpdateOutcome;
 
 /// The triad `f_abc` chosen at an MRL step (Eq. 8.1, Table 9.1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -121,45 +122,6 @@ pub enum MeasurementUsed {
     Ranges,
 }
 
-/// What a measurement update reported (`UpdateReport`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct UpdateReportRecord {
-    /// Normalised innovation squared of the accepted measurements.
-    pub nis: f64,
-    /// Degrees of freedom of `nis`.
-    pub dof: u32,
-    /// Measurements used.
-    pub accepted: u32,
-    /// Measurements rejected.
-    pub rejected: u32,
-    /// Particle filter only: effective sample size before resampling.
-    pub ess: Option<f64>,
-    /// Particle filter only: the particle set was reinitialised.
-    pub recovered: bool,
-}
-
-/// The result of an estimator's measurement update.
-#[derive(Debug, Clone, PartialEq)]
-pub enum UpdateOutcome {
-    /// No update was attempted.
-    NotUpdated,
-    /// The update was applied.
-    Accepted(UpdateReportRecord),
-    /// The NIS gate rejected the measurement; the belief was left unchanged. `nis` may be NaN
-    /// and `threshold` infinite (both are recorded as they are).
-    Gated {
-        /// The measurement's NIS.
-        nis: f64,
-        /// The gate threshold.
-        threshold: f64,
-    },
-    /// The estimator returned another error; the belief was left unchanged.
-    Failed {
-        /// The error's message.
-        error: String,
-    },
-}
-
 /// One estimator at one MRL step: what went in and what came out.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EstimatorState {
@@ -172,8 +134,8 @@ pub struct EstimatorState {
     pub predicted: bool,
     /// Which measurement the update used.
     pub measurement: MeasurementUsed,
-    /// What the update did.
-    pub outcome: UpdateOutcome,
+    /// What the update did; `None` when no update was attempted.
+    pub outcome: Option<UpdateOutcome>,
     /// The belief after the step (`estimate()`); `None` while the estimators wait for their
     /// first fix.
     pub belief: Option<Belief>,
@@ -185,8 +147,8 @@ impl EstimatorState {
     /// The NIS of an accepted or gated update.
     pub fn nis(&self) -> Option<f64> {
         match &self.outcome {
-            UpdateOutcome::Accepted(r) => Some(r.nis),
-            UpdateOutcome::Gated { nis, .. } => Some(*nis),
+            Some(UpdateOutcome::Accepted(r)) => Some(r.nis),
+            Some(UpdateOutcome::Gated { nis, .. }) => Some(*nis),
             _ => None,
         }
     }
@@ -312,7 +274,7 @@ impl Frame for MrlStepFrame {
                 }
                 _ => {}
             }
-            if let UpdateOutcome::Accepted(r) = &e.outcome
+            if let Some(UpdateOutcome::Accepted(r)) = &e.outcome
                 && (!r.nis.is_finite() || r.ess.is_some_and(|v| !v.is_finite()))
             {
                 c.f(&format!("{}.outcome.nis", e.name), r.nis)?;

@@ -6,6 +6,8 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
+use localization::estimator::UpdateReport;
+use localization::mrl::UpdateOutcome;
 use recordings::prelude::*;
 
 /// A tiny deterministic generator (xorshift64*), so the tests need no RNG crate.
@@ -291,37 +293,37 @@ pub fn frames(seconds: f64) -> Vec<AnyFrame> {
                 let (measurement, outcome) = match (*name, &fix) {
                     ("range_ekf", _) if !step_ranges.is_empty() => (
                         MeasurementUsed::Ranges,
-                        UpdateOutcome::Accepted(UpdateReportRecord {
+                        Some(UpdateOutcome::Accepted(UpdateReport {
                             nis: n.uniform() * 3.0,
-                            dof: step_ranges.len() as u32,
-                            accepted: step_ranges.len() as u32,
+                            dof: step_ranges.len(),
+                            accepted: step_ranges.len(),
                             rejected: 0,
                             ess: None,
                             recovered: false,
-                        }),
+                        })),
                     ),
-                    ("range_ekf", _) | (_, None) => (MeasurementUsed::None, UpdateOutcome::NotUpdated),
+                    ("range_ekf", _) | (_, None) => (MeasurementUsed::None, None),
                     (_, Some(_)) if k % 211 == 17 => (
                         MeasurementUsed::Fix,
-                        UpdateOutcome::Gated {
+                        Some(UpdateOutcome::Gated {
                             nis: if (k / 211) % 2 == 0 {
                                 f64::NAN
                             } else {
                                 25.0 + n.uniform()
                             },
                             threshold: 16.266_236_196_238_13,
-                        },
+                        }),
                     ),
                     (nm, Some(_)) => (
                         MeasurementUsed::Fix,
-                        UpdateOutcome::Accepted(UpdateReportRecord {
+                        Some(UpdateOutcome::Accepted(UpdateReport {
                             nis: n.uniform() * 6.0,
                             dof: 3,
                             accepted: 1,
                             rejected: 0,
                             ess: (nm == "pf").then(|| 200.0 + 300.0 * n.uniform()),
                             recovered: false,
-                        }),
+                        })),
                     ),
                 };
                 EstimatorState {

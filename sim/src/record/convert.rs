@@ -1,20 +1,20 @@
 //! The simulation's types to `recordings` frames and back: beliefs, step outputs, node inputs,
 //! the ground truth.
 
+#[cfg(doc)]
 use localization::LocalizationError;
-use localization::estimator::{Estimate, InitialState, UpdateReport, mahalanobis2};
+use localization::estimator::{Estimate, InitialState, mahalanobis2};
 use localization::triad::Triad;
 use nalgebra::{Matrix3, Vector3};
 use recordings::{
     self as rec, Belief, EstimatorState, FixFailureCounts, FixInput, Mat3, MeasurementUsed, MrlInputRecord,
-    MrlStepFrame, Pose3, RangeInput, RecordingError, RunHeader, TriadChoice, TruthFrame, UpdateReportRecord,
+    MrlStepFrame, Pose3, RangeInput, RecordingError, RunHeader, TriadChoice, TruthFrame,
 };
 
 use crate::Simulation;
 use crate::metrics::Fnv1a;
 use crate::mrl::{
     EstimatorKind, EstimatorOutput, FixFailures, FixOutput, MrlInput, MrlStepOutput, RangeUsed, TriadSource,
-    UpdateOutcome,
 };
 use robots::units::s_from_ns;
 
@@ -132,24 +132,6 @@ pub fn truth_frame(sim: &Simulation) -> TruthFrame {
     }
 }
 
-pub(super) fn outcome_record(u: &UpdateOutcome) -> rec::UpdateOutcome {
-    match u {
-        UpdateOutcome::Accepted(r) => rec::UpdateOutcome::Accepted(UpdateReportRecord {
-            nis: r.nis,
-            dof: r.dof as u32,
-            accepted: r.accepted as u32,
-            rejected: r.rejected as u32,
-            ess: r.ess,
-            recovered: r.recovered,
-        }),
-        UpdateOutcome::Gated { nis, threshold } => rec::UpdateOutcome::Gated {
-            nis: *nis,
-            threshold: *threshold,
-        },
-        UpdateOutcome::Failed(e) => rec::UpdateOutcome::Failed { error: e.to_string() },
-    }
-}
-
 pub(super) fn counts_record(f: &FixFailures) -> FixFailureCounts {
     let c = |v: u64| u32::try_from(v).unwrap_or(u32::MAX);
     FixFailureCounts {
@@ -187,7 +169,7 @@ pub fn step_frame(
                 reset,
                 predicted: out.initialised && !initialising,
                 measurement,
-                outcome: update.map_or(rec::UpdateOutcome::NotUpdated, outcome_record),
+                outcome: update.cloned(),
                 belief: e.estimate.as_ref().map(belief),
                 nees: e
                     .estimate
@@ -226,32 +208,6 @@ pub fn step_frame(
             .collect(),
         fix_failures: counts_record(&out.fix_failures),
         estimators,
-    }
-}
-
-/// A recorded failed update as the error it was, by its recorded message.
-pub(super) fn recorded_failure(message: &str) -> LocalizationError {
-    LocalizationError::Recorded {
-        message: message.to_string(),
-    }
-}
-
-pub(super) fn outcome_from_record(u: &rec::UpdateOutcome) -> Option<UpdateOutcome> {
-    match u {
-        rec::UpdateOutcome::NotUpdated => None,
-        rec::UpdateOutcome::Accepted(r) => Some(UpdateOutcome::Accepted(UpdateReport {
-            nis: r.nis,
-            dof: r.dof as usize,
-            accepted: r.accepted as usize,
-            rejected: r.rejected as usize,
-            ess: r.ess,
-            recovered: r.recovered,
-        })),
-        rec::UpdateOutcome::Gated { nis, threshold } => Some(UpdateOutcome::Gated {
-            nis: *nis,
-            threshold: *threshold,
-        }),
-        rec::UpdateOutcome::Failed { error } => Some(UpdateOutcome::Failed(recorded_failure(error))),
     }
 }
 
@@ -308,7 +264,7 @@ pub fn step_output(frame: &MrlStepFrame, header: &RunHeader) -> Result<MrlStepOu
         .map(|e| {
             let kind =
                 estimator_kind(&e.name).ok_or_else(|| bad(format!("unknown estimator {:?}", e.name)))?;
-            let update = outcome_from_record(&e.outcome);
+            let update = e.outcome.clone();
             Ok(EstimatorOutput {
                 kind,
                 estimate: e.belief.map(|b| Estimate {

@@ -10,14 +10,14 @@ use prost::Message;
 
 use localization::LocalizationError;
 use localization::estimator::UpdateReport;
-use localization::mrl::UpdateOutcome;
+use localization::mrl::{FixFailures, UpdateOutcome};
 
 use crate::codec::schema_name;
 
 use crate::frames::{
-    Belief, CameraRangeFrame, EstimatorMetrics, EstimatorState, FixFailureCounts, FixInput, FloorPatchInfo,
-    FormationFrame, Mat3, MeasurementUsed, MetricsFrame, MrlInputRecord, MrlInputsFrame, MrlStepFrame, Pose2,
-    Pose3, RangeInput, RecordedCheck, RobotEstimateFrame, RobotInfo, RobotMetrics, RunHeader, TriadChoice,
+    Belief, CameraRangeFrame, EstimatorMetrics, EstimatorState, FixInput, FloorPatchInfo, FormationFrame,
+    Mat3, MeasurementUsed, MetricsFrame, MrlInputRecord, MrlInputsFrame, MrlStepFrame, Pose2, Pose3,
+    RangeInput, RecordedCheck, RobotEstimateFrame, RobotInfo, RobotMetrics, RunHeader, TriadChoice,
     TruthFrame, WallInfo,
 };
 
@@ -497,11 +497,13 @@ impl Record for MrlStepFrame {
             set_mat3(&mut d.q_t_m2, &x.q_t_m2);
         });
         fill_each(&mut m.ranges, &self.ranges, fill_range_input);
-        m.fix_failures = (!f.is_zero()).then_some(proto::FixFailureCounts {
-            collinear: f.collinear,
-            no_intersection: f.no_intersection,
-            no_real_height: f.no_real_height,
-            other: f.other,
+        // The record's counts are u32: a count beyond it is recorded as u32::MAX.
+        let count = |v: u64| u32::try_from(v).unwrap_or(u32::MAX);
+        m.fix_failures = (*f != FixFailures::default()).then_some(proto::FixFailureCounts {
+            collinear: count(f.collinear),
+            no_intersection: count(f.no_intersection),
+            no_real_height: count(f.no_real_height),
+            other: count(f.other),
         });
         fill_each(&mut m.estimators, &self.estimators, fill_estimator_state);
     }
@@ -534,11 +536,11 @@ impl Record for MrlStepFrame {
             triad,
             fix,
             ranges: each(&m.ranges, "ranges", range_input_from)?,
-            fix_failures: FixFailureCounts {
-                collinear: f.collinear,
-                no_intersection: f.no_intersection,
-                no_real_height: f.no_real_height,
-                other: f.other,
+            fix_failures: FixFailures {
+                collinear: u64::from(f.collinear),
+                no_intersection: u64::from(f.no_intersection),
+                no_real_height: u64::from(f.no_real_height),
+                other: u64::from(f.other),
             },
             estimators: each(m.estimators, "estimators", estimator_state_from)?,
         })
@@ -810,8 +812,8 @@ mod tests {
                     measured_t_ns: 5,
                 })
                 .collect(),
-            fix_failures: FixFailureCounts {
-                collinear: u32::from(reset),
+            fix_failures: FixFailures {
+                collinear: u64::from(reset),
                 ..Default::default()
             },
             estimators: vec![EstimatorState {

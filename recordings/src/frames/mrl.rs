@@ -3,7 +3,7 @@
 use super::check::{Checker, finite, finite_belief, finite_m3};
 use super::{Frame, Mat3, RunHeader, Vec3};
 use crate::RecordingError;
-use localization::mrl::UpdateOutcome;
+use localization::mrl::{FixFailures, UpdateOutcome};
 
 /// The triad `f_abc` chosen at an MRL step (Eq. 8.1, Table 9.1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -44,31 +44,6 @@ pub struct RangeInput {
     pub fresh: bool,
     /// When the range was measured, ns (0 when not recorded).
     pub measured_t_ns: i64,
-}
-
-/// Failed trilateration attempts of one MRL step, by kind (Eq. 3.8, 3.12-3.14).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct FixFailureCounts {
-    /// Collinear stations (Eq. 3.12).
-    pub collinear: u32,
-    /// Two range spheres do not meet (Eq. 3.13-3.14).
-    pub no_intersection: u32,
-    /// No real height above the base plane (the radicand of Eq. 3.8 negative).
-    pub no_real_height: u32,
-    /// Any other error.
-    pub other: u32,
-}
-
-impl FixFailureCounts {
-    /// All failures.
-    pub fn total(&self) -> u32 {
-        self.collinear + self.no_intersection + self.no_real_height + self.other
-    }
-
-    /// No failure.
-    pub fn is_zero(&self) -> bool {
-        *self == Self::default()
-    }
 }
 
 /// One input of the MRL node (see [`MrlInputsFrame`]).
@@ -173,7 +148,7 @@ pub struct MrlStepFrame {
     /// robot); the range-level estimators take the [`RangeInput::fresh`] ones, in this order.
     pub ranges: Vec<RangeInput>,
     /// Failed trilateration attempts of this step (absent from the record when there were none).
-    pub fix_failures: FixFailureCounts,
+    pub fix_failures: FixFailures,
     /// Every estimator, in the order of [`RunHeader::estimators`].
     pub estimators: Vec<EstimatorState>,
 }

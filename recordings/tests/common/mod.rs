@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use localization::estimator::UpdateReport;
-use localization::mrl::UpdateOutcome;
+use localization::mrl::{FixFailures, UpdateOutcome};
 use recordings::prelude::*;
 
 /// A tiny deterministic generator (xorshift64*), so the tests need no RNG crate.
@@ -344,9 +344,9 @@ pub fn frames(seconds: f64) -> Vec<AnyFrame> {
             u_t_mps: v3(&mut n, [-0.3 * w.sin(), 0.3 * w.cos(), 0.0], 0.001),
             triad: (k > 3).then_some(triad),
             fix,
-            fix_failures: FixFailureCounts {
-                collinear: u32::from(k % 37 == 5),
-                ..FixFailureCounts::default()
+            fix_failures: FixFailures {
+                collinear: u64::from(k % 37 == 5),
+                ..FixFailures::default()
             },
             ranges: step_ranges,
             estimators: estimators.clone(),

@@ -7,14 +7,14 @@ use localization::estimator::{Estimate, InitialState, mahalanobis2};
 use localization::triad::Triad;
 use nalgebra::{Matrix3, Vector3};
 use recordings::{
-    self as rec, Belief, EstimatorState, FixFailureCounts, FixInput, Mat3, MeasurementUsed, MrlInputRecord,
-    MrlStepFrame, Pose3, RangeInput, RecordingError, RunHeader, TriadChoice, TruthFrame,
+    self as rec, Belief, EstimatorState, FixInput, Mat3, MeasurementUsed, MrlInputRecord, MrlStepFrame,
+    Pose3, RangeInput, RecordingError, RunHeader, TriadChoice, TruthFrame,
 };
 
 use crate::Simulation;
 use crate::metrics::Fnv1a;
 use crate::mrl::{
-    EstimatorKind, EstimatorOutput, FixFailures, FixOutput, MrlInput, MrlStepOutput, RangeUsed, TriadSource,
+    EstimatorKind, EstimatorOutput, FixOutput, MrlInput, MrlStepOutput, RangeUsed, TriadSource,
 };
 use robots::units::s_from_ns;
 
@@ -132,16 +132,6 @@ pub fn truth_frame(sim: &Simulation) -> TruthFrame {
     }
 }
 
-pub(super) fn counts_record(f: &FixFailures) -> FixFailureCounts {
-    let c = |v: u64| u32::try_from(v).unwrap_or(u32::MAX);
-    FixFailureCounts {
-        collinear: c(f.collinear),
-        no_intersection: c(f.no_intersection),
-        no_real_height: c(f.no_real_height),
-        other: c(f.other),
-    }
-}
-
 /// The step record of one MRL step output: `ids` are the robots' ids in node order (robot
 /// index `i` has id `ids[i]`); `truth` the true quadrotor position for the NEES.
 pub fn step_frame(
@@ -206,7 +196,7 @@ pub fn step_frame(
                 measured_t_ns: r.t_ns,
             })
             .collect(),
-        fix_failures: counts_record(&out.fix_failures),
+        fix_failures: out.fix_failures,
         estimators,
     }
 }
@@ -286,7 +276,6 @@ pub fn step_output(frame: &MrlStepFrame, header: &RunHeader) -> Result<MrlStepOu
             })
         })
         .collect::<Result<_, RecordingError>>()?;
-    let f = &frame.fix_failures;
     let fix = match (frame.fix, triad) {
         (Some(x), Some(triad)) => Some(FixOutput {
             triad,
@@ -344,12 +333,7 @@ pub fn step_output(frame: &MrlStepFrame, header: &RunHeader) -> Result<MrlStepOu
             }
         }),
         fix,
-        fix_failures: FixFailures {
-            collinear: u64::from(f.collinear),
-            no_intersection: u64::from(f.no_intersection),
-            no_real_height: u64::from(f.no_real_height),
-            other: u64::from(f.other),
-        },
+        fix_failures: frame.fix_failures,
         fix_error: None,
         ranges,
         estimators,

@@ -10,6 +10,7 @@ use prost::Message;
 
 use localization::LocalizationError;
 use localization::estimator::UpdateReport;
+use localization::metrics::SolvabilityVerdict;
 use localization::mrl::{FixFailures, UpdateOutcome};
 
 use crate::codec::schema_name;
@@ -17,8 +18,7 @@ use crate::codec::schema_name;
 use crate::frames::{
     Belief, CameraRangeFrame, EstimatorMetrics, EstimatorState, FixInput, FloorPatchInfo, FormationFrame,
     Mat3, MeasurementUsed, MetricsFrame, MrlInputRecord, MrlInputsFrame, MrlStepFrame, Pose2, Pose3,
-    RangeInput, RecordedCheck, RobotEstimateFrame, RobotInfo, RobotMetrics, RunHeader, TriadChoice,
-    TruthFrame, WallInfo,
+    RangeInput, RobotEstimateFrame, RobotInfo, RobotMetrics, RunHeader, TriadChoice, TruthFrame, WallInfo,
 };
 
 /// The prost types generated from `proto/mrl.proto` (package `mrl`), for readers that want
@@ -587,7 +587,7 @@ impl Record for MrlInputsFrame {
             }
         });
         m.beliefs_fnv1a = self.beliefs_fnv1a;
-        m.solvability_check_fnv1a = self.solvability.map(|c| c.inputs_fnv1a);
+        m.solvability_check_fnv1a = self.solvability.map(|c| c.fingerprint);
         m.solvable = self.solvability.map(|c| c.solvable);
     }
 
@@ -617,8 +617,8 @@ impl Record for MrlInputsFrame {
             inputs: each(&m.inputs, "inputs", input)?,
             beliefs_fnv1a: m.beliefs_fnv1a,
             solvability: match (m.solvability_check_fnv1a, m.solvable) {
-                (Some(inputs_fnv1a), Some(solvable)) => Some(RecordedCheck {
-                    inputs_fnv1a,
+                (Some(fingerprint), Some(solvable)) => Some(SolvabilityVerdict {
+                    fingerprint,
                     solvable,
                 }),
                 (None, None) => None,
@@ -879,8 +879,8 @@ mod tests {
                 })
                 .collect(),
             beliefs_fnv1a: 7,
-            solvability: poses.then_some(RecordedCheck {
-                inputs_fnv1a: 0x0123_4567_89ab_cdef,
+            solvability: poses.then_some(SolvabilityVerdict {
+                fingerprint: 0x0123_4567_89ab_cdef,
                 solvable: true,
             }),
         };

@@ -167,7 +167,7 @@ fn replay_takes_the_runs_solvability_result_only_where_its_check_has_the_same_in
     // With other fingerprints (other inputs) they are not used: the replay evaluates its own.
     for f in &mut flipped.mrl_inputs {
         if let Some(c) = &mut f.solvability {
-            c.inputs_fnv1a ^= 1;
+            c.fingerprint ^= 1;
         }
     }
     assert_eq!(fraction(&flipped), recorded);

@@ -3,6 +3,7 @@
 use super::check::{Checker, finite, finite_belief, finite_m3};
 use super::{Frame, Mat3, RunHeader, Vec3};
 use crate::RecordingError;
+use localization::metrics::SolvabilityVerdict;
 use localization::mrl::{FixFailures, UpdateOutcome};
 
 /// The triad `f_abc` chosen at an MRL step (Eq. 8.1, Table 9.1).
@@ -178,16 +179,7 @@ pub struct MrlInputsFrame {
     /// the true quadrotor position, the run's `solvable_fraction`), when the step had one:
     /// a replay whose own check has the same inputs (the same fingerprint) takes its result
     /// instead of evaluating it again.
-    pub solvability: Option<RecordedCheck>,
-}
-
-/// A solvability check's result as [`MrlInputsFrame::solvability`] records it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct RecordedCheck {
-    /// FNV-1a (64 bit) fingerprint of the check's inputs (its producer defines the words).
-    pub inputs_fnv1a: u64,
-    /// Whether the check held.
-    pub solvable: bool,
+    pub solvability: Option<SolvabilityVerdict>,
 }
 
 impl Frame for MrlStepFrame {

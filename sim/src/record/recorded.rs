@@ -88,7 +88,7 @@ impl<'a> RecordedMetrics<'a> {
         // The run's own result where this check has its inputs, bit for bit.
         let threshold = self.metrics.solvable_threshold();
         if let (Some(c), Some(recorded)) = (&check, inputs.and_then(|f| f.solvability))
-            && c.fingerprint(threshold) == recorded.inputs_fnv1a
+            && c.fingerprint(threshold) == recorded.fingerprint
         {
             self.metrics.count_solvable(u64::from(recorded.solvable));
             check = None;

@@ -9,8 +9,8 @@ use localization::triad::Triad;
 use nalgebra::{Matrix3, Vector3};
 use recordings::{
     self as rec, CameraRangeFrame, EstimatorMetrics, FormationFrame, FrameSink, LaserScanFrame, LogEvent,
-    LogLevel, MetricsFrame, MrlInputsFrame, RecordedCheck, RecordingError, RobotEstimateFrame, RobotMetrics,
-    RunHeader, TruthFrame,
+    LogLevel, MetricsFrame, MrlInputsFrame, RecordingError, RobotEstimateFrame, RobotMetrics, RunHeader,
+    TruthFrame,
 };
 
 use crate::metrics::{LOST_AFTER_S, SolvabilityVerdict, TRACKED_THRESHOLD_M};
@@ -239,15 +239,7 @@ impl FrameBuilder {
             u_t_mps: vec3(&out.u_t),
             inputs,
             beliefs_fnv1a: beliefs_fnv1a(out),
-            solvability: solvability.map(
-                |SolvabilityVerdict {
-                     fingerprint: inputs_fnv1a,
-                     solvable,
-                 }| RecordedCheck {
-                    inputs_fnv1a,
-                    solvable,
-                },
-            ),
+            solvability,
         })?;
         let truth_p = truth.map(|f| na_vec3(&f.uav.position_m));
         let frame = step_frame(out, self.steps, &self.header, &self.ids, truth_p.as_ref());

@@ -3,6 +3,8 @@
 use super::check::{Checker, finite, finite_belief, finite_m3};
 use super::{Frame, Mat3, RunHeader, Vec3};
 use crate::RecordingError;
+use localization::metrics::SolvabilityVerdict;
+use localization::mrl::{FixFailures, UpdateOutcome};
 
 /// The triad `f_abc` chosen at an MRL step (Eq. 8.1, Table 9.1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -43,31 +45,6 @@ pub struct RangeInput {
     pub fresh: bool,
     /// When the range was measured, ns (0 when not recorded).
     pub measured_t_ns: i64,
-}
-
-/// Failed trilateration attempts of one MRL step, by kind (Eq. 3.8, 3.12-3.14).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct FixFailureCounts {
-    /// Collinear stations (Eq. 3.12).
-    pub collinear: u32,
-    /// Two range spheres do not meet (Eq. 3.13-3.14).
-    pub no_intersection: u32,
-    /// No real height above the base plane (the radicand of Eq. 3.8 negative).
-    pub no_real_height: u32,
-    /// Any other error.
-    pub other: u32,
-}
-
-impl FixFailureCounts {
-    /// All failures.
-    pub fn total(&self) -> u32 {
-        self.collinear + self.no_intersection + self.no_real_height + self.other
-    }
-
-    /// No failure.
-    pub fn is_zero(&self) -> bool {
-        *self == Self::default()
-    }
 }
 
 /// One input of the MRL node (see [`MrlInputsFrame`]).
@@ -121,45 +98,6 @@ pub enum MeasurementUsed {
     Ranges,
 }
 
-/// What a measurement update reported (`UpdateReport`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct UpdateReportRecord {
-    /// Normalised innovation squared of the accepted measurements.
-    pub nis: f64,
-    /// Degrees of freedom of `nis`.
-    pub dof: u32,
-    /// Measurements used.
-    pub accepted: u32,
-    /// Measurements rejected.
-    pub rejected: u32,
-    /// Particle filter only: effective sample size before resampling.
-    pub ess: Option<f64>,
-    /// Particle filter only: the particle set was reinitialised.
-    pub recovered: bool,
-}
-
-/// The result of an estimator's measurement update.
-#[derive(Debug, Clone, PartialEq)]
-pub enum UpdateOutcome {
-    /// No update was attempted.
-    NotUpdated,
-    /// The update was applied.
-    Accepted(UpdateReportRecord),
-    /// The NIS gate rejected the measurement; the belief was left unchanged. `nis` may be NaN
-    /// and `threshold` infinite (both are recorded as they are).
-    Gated {
-        /// The measurement's NIS.
-        nis: f64,
-        /// The gate threshold.
-        threshold: f64,
-    },
-    /// The estimator returned another error; the belief was left unchanged.
-    Failed {
-        /// The error's message.
-        error: String,
-    },
-}
-
 /// One estimator at one MRL step: what went in and what came out.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EstimatorState {
@@ -172,8 +110,8 @@ pub struct EstimatorState {
     pub predicted: bool,
     /// Which measurement the update used.
     pub measurement: MeasurementUsed,
-    /// What the update did.
-    pub outcome: UpdateOutcome,
+    /// What the update did; `None` when no update was attempted.
+    pub outcome: Option<UpdateOutcome>,
     /// The belief after the step (`estimate()`); `None` while the estimators wait for their
     /// first fix.
     pub belief: Option<Belief>,
@@ -185,8 +123,8 @@ impl EstimatorState {
     /// The NIS of an accepted or gated update.
     pub fn nis(&self) -> Option<f64> {
         match &self.outcome {
-            UpdateOutcome::Accepted(r) => Some(r.nis),
-            UpdateOutcome::Gated { nis, .. } => Some(*nis),
+            Some(UpdateOutcome::Accepted(r)) => Some(r.nis),
+            Some(UpdateOutcome::Gated { nis, .. }) => Some(*nis),
             _ => None,
         }
     }
@@ -211,7 +149,7 @@ pub struct MrlStepFrame {
     /// robot); the range-level estimators take the [`RangeInput::fresh`] ones, in this order.
     pub ranges: Vec<RangeInput>,
     /// Failed trilateration attempts of this step (absent from the record when there were none).
-    pub fix_failures: FixFailureCounts,
+    pub fix_failures: FixFailures,
     /// Every estimator, in the order of [`RunHeader::estimators`].
     pub estimators: Vec<EstimatorState>,
 }
@@ -241,16 +179,7 @@ pub struct MrlInputsFrame {
     /// the true quadrotor position, the run's `solvable_fraction`), when the step had one:
     /// a replay whose own check has the same inputs (the same fingerprint) takes its result
     /// instead of evaluating it again.
-    pub solvability: Option<RecordedCheck>,
-}
-
-/// A solvability check's result as [`MrlInputsFrame::solvability`] records it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct RecordedCheck {
-    /// FNV-1a (64 bit) fingerprint of the check's inputs (its producer defines the words).
-    pub inputs_fnv1a: u64,
-    /// Whether the check held.
-    pub solvable: bool,
+    pub solvability: Option<SolvabilityVerdict>,
 }
 
 impl Frame for MrlStepFrame {
@@ -312,7 +241,7 @@ impl Frame for MrlStepFrame {
                 }
                 _ => {}
             }
-            if let UpdateOutcome::Accepted(r) = &e.outcome
+            if let Some(UpdateOutcome::Accepted(r)) = &e.outcome
                 && (!r.nis.is_finite() || r.ess.is_some_and(|v| !v.is_finite()))
             {
                 c.f(&format!("{}.outcome.nis", e.name), r.nis)?;

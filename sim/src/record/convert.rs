@@ -1,20 +1,20 @@
 //! The simulation's types to `recordings` frames and back: beliefs, step outputs, node inputs,
 //! the ground truth.
 
+#[cfg(doc)]
 use localization::LocalizationError;
-use localization::estimator::{Estimate, InitialState, UpdateReport, mahalanobis2};
+use localization::estimator::{Estimate, InitialState, mahalanobis2};
 use localization::triad::Triad;
 use nalgebra::{Matrix3, Vector3};
 use recordings::{
-    self as rec, Belief, EstimatorState, FixFailureCounts, FixInput, Mat3, MeasurementUsed, MrlInputRecord,
-    MrlStepFrame, Pose3, RangeInput, RecordingError, RunHeader, TriadChoice, TruthFrame, UpdateReportRecord,
+    self as rec, Belief, EstimatorState, FixInput, Mat3, MeasurementUsed, MrlInputRecord, MrlStepFrame,
+    Pose3, RangeInput, RecordingError, RunHeader, TriadChoice, TruthFrame,
 };
 
 use crate::Simulation;
 use crate::metrics::Fnv1a;
 use crate::mrl::{
-    EstimatorKind, EstimatorOutput, FixFailures, FixOutput, MrlInput, MrlStepOutput, RangeUsed, TriadSource,
-    UpdateOutcome,
+    EstimatorKind, EstimatorOutput, FixOutput, MrlInput, MrlStepOutput, RangeUsed, TriadSource,
 };
 use robots::units::s_from_ns;
 
@@ -132,34 +132,6 @@ pub fn truth_frame(sim: &Simulation) -> TruthFrame {
     }
 }
 
-pub(super) fn outcome_record(u: &UpdateOutcome) -> rec::UpdateOutcome {
-    match u {
-        UpdateOutcome::Accepted(r) => rec::UpdateOutcome::Accepted(UpdateReportRecord {
-            nis: r.nis,
-            dof: r.dof as u32,
-            accepted: r.accepted as u32,
-            rejected: r.rejected as u32,
-            ess: r.ess,
-            recovered: r.recovered,
-        }),
-        UpdateOutcome::Gated { nis, threshold } => rec::UpdateOutcome::Gated {
-            nis: *nis,
-            threshold: *threshold,
-        },
-        UpdateOutcome::Failed(e) => rec::UpdateOutcome::Failed { error: e.to_string() },
-    }
-}
-
-pub(super) fn counts_record(f: &FixFailures) -> FixFailureCounts {
-    let c = |v: u64| u32::try_from(v).unwrap_or(u32::MAX);
-    FixFailureCounts {
-        collinear: c(f.collinear),
-        no_intersection: c(f.no_intersection),
-        no_real_height: c(f.no_real_height),
-        other: c(f.other),
-    }
-}
-
 /// The step record of one MRL step output: `ids` are the robots' ids in node order (robot
 /// index `i` has id `ids[i]`); `truth` the true quadrotor position for the NEES.
 pub fn step_frame(
@@ -187,7 +159,7 @@ pub fn step_frame(
                 reset,
                 predicted: out.initialised && !initialising,
                 measurement,
-                outcome: update.map_or(rec::UpdateOutcome::NotUpdated, outcome_record),
+                outcome: update.cloned(),
                 belief: e.estimate.as_ref().map(belief),
                 nees: e
                     .estimate
@@ -224,34 +196,8 @@ pub fn step_frame(
                 measured_t_ns: r.t_ns,
             })
             .collect(),
-        fix_failures: counts_record(&out.fix_failures),
+        fix_failures: out.fix_failures,
         estimators,
-    }
-}
-
-/// A recorded failed update as the error it was, by its recorded message.
-pub(super) fn recorded_failure(message: &str) -> LocalizationError {
-    LocalizationError::Recorded {
-        message: message.to_string(),
-    }
-}
-
-pub(super) fn outcome_from_record(u: &rec::UpdateOutcome) -> Option<UpdateOutcome> {
-    match u {
-        rec::UpdateOutcome::NotUpdated => None,
-        rec::UpdateOutcome::Accepted(r) => Some(UpdateOutcome::Accepted(UpdateReport {
-            nis: r.nis,
-            dof: r.dof as usize,
-            accepted: r.accepted as usize,
-            rejected: r.rejected as usize,
-            ess: r.ess,
-            recovered: r.recovered,
-        })),
-        rec::UpdateOutcome::Gated { nis, threshold } => Some(UpdateOutcome::Gated {
-            nis: *nis,
-            threshold: *threshold,
-        }),
-        rec::UpdateOutcome::Failed { error } => Some(UpdateOutcome::Failed(recorded_failure(error))),
     }
 }
 
@@ -308,7 +254,7 @@ pub fn step_output(frame: &MrlStepFrame, header: &RunHeader) -> Result<MrlStepOu
         .map(|e| {
             let kind =
                 estimator_kind(&e.name).ok_or_else(|| bad(format!("unknown estimator {:?}", e.name)))?;
-            let update = outcome_from_record(&e.outcome);
+            let update = e.outcome.clone();
             Ok(EstimatorOutput {
                 kind,
                 estimate: e.belief.map(|b| Estimate {
@@ -330,7 +276,6 @@ pub fn step_output(frame: &MrlStepFrame, header: &RunHeader) -> Result<MrlStepOu
             })
         })
         .collect::<Result<_, RecordingError>>()?;
-    let f = &frame.fix_failures;
     let fix = match (frame.fix, triad) {
         (Some(x), Some(triad)) => Some(FixOutput {
             triad,
@@ -388,12 +333,7 @@ pub fn step_output(frame: &MrlStepFrame, header: &RunHeader) -> Result<MrlStepOu
             }
         }),
         fix,
-        fix_failures: FixFailures {
-            collinear: u64::from(f.collinear),
-            no_intersection: u64::from(f.no_intersection),
-            no_real_height: u64::from(f.no_real_height),
-            other: u64::from(f.other),
-        },
+        fix_failures: frame.fix_failures,
         fix_error: None,
         ranges,
         estimators,

@@ -116,18 +116,56 @@ impl ChunkRef {
     }
 
     /// The chunk's records (decompressed as they are iterated; the chunk's CRC is checked when
-    /// the last one has been read, and a mismatch is the iterator's last item).
-    pub fn records<'a>(&self, bytes: &'a [u8]) -> Result<mcap::read::ChunkReader<'a>, String> {
-        match mcap::read::parse_record(op::CHUNK, &bytes[self.offset + RECORD_PREFIX..self.end]) {
-            Ok(McapRecord::Chunk { header, data }) => match data {
-                std::borrow::Cow::Borrowed(d) => {
-                    mcap::read::ChunkReader::new(header, d).map_err(|e| e.to_string())
+    /// the last one has been read, and a mismatch is the iterator's last item). A record inside
+    /// the chunk longer than the chunk's stated uncompressed size (at most
+    /// [`MAX_CHUNK_RECORD_BYTES`]) is an error, not an allocation: a damaged length field must
+    /// not make the reader reserve what it names.
+    pub fn records<'a>(&self, bytes: &'a [u8]) -> Result<ChunkRecords<'a>, String> {
+        let record = bytes
+            .get(self.offset..self.end)
+            .ok_or_else(|| "the chunk record lies outside the file".to_string())?;
+        let declared = usize::try_from(self.header.uncompressed_size).unwrap_or(usize::MAX);
+        let limit = declared.min(MAX_CHUNK_RECORD_BYTES).max(record.len());
+        let reader = mcap::sans_io::LinearReader::new_with_options(
+            mcap::sans_io::LinearReaderOptions::default()
+                .with_skip_start_magic(true)
+                .with_skip_end_magic(true)
+                .with_validate_chunk_crcs(true)
+                .with_record_length_limit(limit),
+        );
+        Ok(ChunkRecords { reader, rest: record })
+    }
+}
+
+/// The largest record a chunk may hold that the reader allocates for, bytes: far above any
+/// message `McapWriter` writes, far below what a damaged length field can name.
+pub(crate) const MAX_CHUNK_RECORD_BYTES: usize = 256 * 1024 * 1024;
+
+/// The records of one chunk, decompressed and checked as they are read ([`ChunkRef::records`]).
+pub(crate) struct ChunkRecords<'a> {
+    reader: mcap::sans_io::LinearReader,
+    rest: &'a [u8],
+}
+
+impl Iterator for ChunkRecords<'_> {
+    type Item = Result<McapRecord<'static>, mcap::McapError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        while let Some(event) = self.reader.next_event() {
+            match event {
+                Ok(mcap::sans_io::LinearReadEvent::ReadRequest(need)) => {
+                    let n = need.min(self.rest.len());
+                    self.reader.insert(n).copy_from_slice(&self.rest[..n]);
+                    self.reader.notify_read(n);
+                    self.rest = &self.rest[n..];
                 }
-                std::borrow::Cow::Owned(_) => Err("the chunk's data is not in the file".into()),
-            },
-            Ok(_) => Err("not a chunk record".into()),
-            Err(e) => Err(e.to_string()),
+                Ok(mcap::sans_io::LinearReadEvent::Record { data, opcode }) => {
+                    return Some(mcap::parse_record(opcode, data).map(McapRecord::into_owned));
+                }
+                Err(e) => return Some(Err(e)),
+            }
         }
+        None
     }
 }
 
@@ -365,4 +403,61 @@ pub(crate) fn channels(
     ids.into_iter()
         .filter_map(|id| Some((id, acc.get(id)?)))
         .collect()
+}
+
+/// A damaged record length inside a chunk aborted the whole process ("memory allocation of
+/// 2395841746966280616 bytes failed"): the MCAP library's chunk reader reserved whatever length
+/// a record inside the chunk named, with no limit. The chunk is now read with a record-length
+/// limit (its stated uncompressed size), so the length is a damage report.
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+mod tests {
+    use super::*;
+
+    /// An MCAP of one uncompressed chunk holding `messages` messages of 16 bytes.
+    fn uncompressed_mcap(messages: u32) -> Vec<u8> {
+        let mut out = std::io::Cursor::new(Vec::new());
+        let mut w = mcap::WriteOptions::new()
+            .compression(None)
+            .create(&mut out)
+            .unwrap();
+        let schema = w.add_schema("s", "protobuf", b"").unwrap();
+        let channel = w.add_channel(schema, "/t", "protobuf", &BTreeMap::new()).unwrap();
+        for i in 0..messages {
+            let header = mcap::records::MessageHeader {
+                channel_id: channel,
+                sequence: i,
+                log_time: u64::from(i),
+                publish_time: u64::from(i),
+            };
+            w.write_to_known_channel(&header, &[7u8; 16]).unwrap();
+        }
+        w.finish().unwrap();
+        drop(w);
+        out.into_inner()
+    }
+
+    #[test]
+    fn a_huge_record_length_inside_a_chunk_is_damage_not_an_allocation() {
+        let mut bytes = uncompressed_mcap(3);
+        let chunk = layout(&bytes).chunks.first().cloned().expect("one chunk");
+        assert!(check_chunk(&bytes, &chunk).is_ok(), "the intact chunk reads");
+        // The first message record inside the chunk: after the chunk's opcode and length, its
+        // header fields (start, end, uncompressed size, crc, compression string, compressed
+        // size), the schema and channel records; find its opcode and damage its length.
+        let data_start = chunk.offset + 1 + 8 + 8 + 8 + 8 + 4 + 4 + 8;
+        let message = (data_start..chunk.end)
+            .find(|&i| {
+                bytes[i] == op::MESSAGE
+                    && u64::from_le_bytes(bytes[i + 1..i + 9].try_into().unwrap()) == 2 + 4 + 8 + 8 + 16
+            })
+            .expect("a message record in the chunk");
+        bytes[message + 1..message + 9].copy_from_slice(&2_395_841_746_966_280_616u64.to_le_bytes());
+        let damage = check_chunk(&bytes, &chunk).expect_err("the damaged chunk is reported");
+        assert!(
+            damage.reason.contains("too large") || damage.reason.to_lowercase().contains("length"),
+            "reason: {}",
+            damage.reason
+        );
+    }
 }

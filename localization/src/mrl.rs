@@ -276,30 +276,8 @@ impl MrlNode {
         // A selector needs three robots; with fewer there is never a triad.
         let selector = TriadSelector::new(config.triad.clone(), n.max(3))?;
         let steps_in_window = (config.range_window_s * config.rate_hz).ceil() as usize;
-        let output = MrlStepOutput {
-            t_ns: 0,
-            dt_s: 0.0,
-            u_t: Vector3::zeros(),
-            initialised: false,
-            initial: None,
-            triad: None,
-            triad_source: None,
-            fix: None,
-            fix_failures: FixFailures::default(),
-            fix_error: None,
-            ranges: Vec::with_capacity(n),
-            estimators: config
-                .estimators
-                .iter()
-                .map(|&kind| EstimatorOutput {
-                    kind,
-                    estimate: None,
-                    fix_update: None,
-                    range_update: None,
-                })
-                .collect(),
-            active,
-        };
+        let mut output = MrlStepOutput::before_first_step(&config.estimators, active);
+        output.ranges.reserve(n);
         let stats = MrlStats {
             estimators: config
                 .estimators

@@ -234,6 +234,34 @@ pub struct MrlStepOutput {
 }
 
 impl MrlStepOutput {
+    /// The output before any step: nothing chosen, nothing computed, each of `kinds` without a
+    /// belief, `active` the index of the one that drives the controllers.
+    pub fn before_first_step(kinds: &[EstimatorKind], active: usize) -> Self {
+        Self {
+            t_ns: 0,
+            dt_s: 0.0,
+            u_t: Vector3::zeros(),
+            initialised: false,
+            initial: None,
+            triad: None,
+            triad_source: None,
+            fix: None,
+            fix_failures: FixFailures::default(),
+            fix_error: None,
+            ranges: Vec::new(),
+            estimators: kinds
+                .iter()
+                .map(|&kind| EstimatorOutput {
+                    kind,
+                    estimate: None,
+                    fix_update: None,
+                    range_update: None,
+                })
+                .collect(),
+            active,
+        }
+    }
+
     /// The active estimator's estimate.
     pub fn active_estimate(&self) -> Option<&Estimate> {
         self.estimators.get(self.active)?.estimate.as_ref()

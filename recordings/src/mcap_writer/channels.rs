@@ -58,8 +58,7 @@ impl<W: Write + Seek> McapWriter<W> {
     pub(super) fn register_channels(&mut self) -> Result<(), RecordingError> {
         let robot_ids: Vec<u32> = self.header.robots.iter().map(|r| r.id).collect();
         let estimators = self.header.estimators.clone();
-        let mut meta = BTreeMap::new();
-        meta.insert("format_version".to_string(), codec::FORMAT_VERSION.to_string());
+        let meta = BTreeMap::from([("format_version".to_string(), codec::FORMAT_VERSION.to_string())]);
         self.ch.header = self.record_channel::<RunHeader>(topic::HEADER, &meta)?;
         let none = BTreeMap::new();
         self.ch.truth_state = self.record_channel::<TruthFrame>(topic::TRUTH_STATE, &none)?;
@@ -70,8 +69,7 @@ impl<W: Write + Seek> McapWriter<W> {
         self.ch.tf_robot_estimates =
             self.proto_channel::<FrameTransforms>(topic::TF_ROBOT_ESTIMATES, &none)?;
         for &id in &robot_ids {
-            let mut m = BTreeMap::new();
-            m.insert("robot_id".to_string(), id.to_string());
+            let m = BTreeMap::from([("robot_id".to_string(), id.to_string())]);
             let odo = self.proto_channel::<Odometry>(&topic::robot_odometry(id), &m)?;
             self.ch.robot_odometry.push(odo);
             let scan = self.proto_channel::<LaserScan>(&topic::robot_scan(id), &m)?;
@@ -87,8 +85,7 @@ impl<W: Write + Seek> McapWriter<W> {
         self.ch.mrl_inputs = self.record_channel::<MrlInputsFrame>(topic::MRL_INPUTS, &none)?;
         self.ch.tf_uav_estimates = self.proto_channel::<FrameTransforms>(topic::TF_UAV_ESTIMATES, &none)?;
         for name in &estimators {
-            let mut m = BTreeMap::new();
-            m.insert("estimator".to_string(), name.clone());
+            let m = BTreeMap::from([("estimator".to_string(), name.clone())]);
             let odo = self.proto_channel::<Odometry>(&topic::uav_odometry(name), &m)?;
             self.ch.uav_odometry.push(odo);
         }

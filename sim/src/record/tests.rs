@@ -4,7 +4,7 @@
 use localization::estimator::Estimate;
 use nalgebra::{Matrix3, Vector3};
 
-use crate::mrl::{EstimatorKind, EstimatorOutput, FixFailures, MrlStepOutput};
+use crate::mrl::{EstimatorKind, MrlStepOutput};
 
 use super::*;
 
@@ -16,26 +16,9 @@ fn fnv1a_changes_with_one_bit_of_a_belief() {
         position_cov: Matrix3::identity(),
         velocity_cov: Matrix3::identity(),
     };
-    let mut out = MrlStepOutput {
-        t_ns: 0,
-        dt_s: 0.0,
-        u_t: Vector3::zeros(),
-        initialised: true,
-        initial: None,
-        triad: None,
-        triad_source: None,
-        fix: None,
-        fix_failures: FixFailures::default(),
-        fix_error: None,
-        ranges: vec![],
-        estimators: vec![EstimatorOutput {
-            kind: EstimatorKind::Ekf,
-            estimate: Some(est),
-            fix_update: None,
-            range_update: None,
-        }],
-        active: 0,
-    };
+    let mut out = MrlStepOutput::before_first_step(&[EstimatorKind::Ekf], 0);
+    out.initialised = true;
+    out.estimators[0].estimate = Some(est);
     let a = beliefs_fnv1a(&out);
     if let Some(e) = out.estimators[0].estimate.as_mut() {
         e.position.x = f64::from_bits(e.position.x.to_bits() + 1);

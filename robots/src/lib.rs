@@ -29,7 +29,7 @@ pub use kinematics::{
 };
 pub use motor::{DcMotor, MotorParams};
 pub use odometry::{Odometry, OdometryNoise, UmbCorrection, counts_vector};
-pub use path::{PathSample, PathSpec};
+pub use path::{PathSample, PathSpec, ReferencePath};
 pub use pid::{Pid, PidGains};
 pub use quadrotor::{
     Mixer, QuadrotorCommand, QuadrotorController, QuadrotorGains, QuadrotorParams, QuadrotorSetpoint,
@@ -51,8 +51,8 @@ pub mod prelude {
     pub use crate::{
         DcMotor, Encoder, EncoderParams, GRAVITY_MPS2, Mixer, MotorParams, Odometry, OdometryNoise,
         OmniGeometry, OmniKinematics, PathSample, PathSpec, Pid, PidGains, QuadrotorController,
-        QuadrotorGains, QuadrotorParams, QuadrotorSetpoint, QuadrotorState, Reference, RobotLoop,
-        RobotLoopConfig, RobotsError, RotorLag, UmbCorrection, WheelDeviations, WheelSpeedLoop,
+        QuadrotorGains, QuadrotorParams, QuadrotorSetpoint, QuadrotorState, Reference, ReferencePath,
+        RobotLoop, RobotLoopConfig, RobotsError, RotorLag, UmbCorrection, WheelDeviations, WheelSpeedLoop,
         calibrate_umb,
     };
 }

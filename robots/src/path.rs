@@ -160,6 +160,7 @@ pub struct PathSample {
 }
 
 /// The parts every moving path shares.
+#[derive(Debug, Clone, Copy, PartialEq)]
 struct Timing {
     start_time_s: f64,
     heading_rad: f64,
@@ -350,12 +351,17 @@ impl PathSpec {
 
     /// The first point of the path.
     pub fn start_position(&self) -> Vector3<f64> {
-        self.motion(0.0).0
+        self.motion(0.0, &Polyline::new(self)).0
     }
 
-    /// The reference at time `t_s` (absolute, same clock as `start_time_s`).
+    /// The reference at time `t_s` (absolute, same clock as `start_time_s`). It lays out the
+    /// path's polyline on each call; to sample one path many times, make it a [`ReferencePath`].
     pub fn sample(&self, t_s: f64) -> PathSample {
-        let timing = self.timing();
+        self.sample_with(&self.timing(), &Polyline::new(self), t_s)
+    }
+
+    /// [`Self::sample`] with the path's timing and polyline already laid out.
+    fn sample_with(&self, timing: &Timing, polyline: &Polyline, t_s: f64) -> PathSample {
         let t_rel = t_s - timing.start_time_s;
         let (t_motion, moving) = match timing.motion_s {
             _ if t_rel < 0.0 => (0.0, false),
@@ -363,9 +369,9 @@ impl PathSpec {
             _ => (t_rel, true),
         };
         let (position, velocity, acceleration) = match timing.warp(t_motion) {
-            None => self.motion(t_motion),
+            None => self.motion(t_motion, polyline),
             Some((tau, d_tau, dd_tau)) => {
-                let (p, v, a) = self.motion(tau);
+                let (p, v, a) = self.motion(tau, polyline);
                 (p, v * d_tau, a * (d_tau * d_tau) + v * dd_tau)
             }
         };
@@ -494,38 +500,9 @@ impl PathSpec {
         (1..n).map(|k| (self.vertex(k) - self.vertex(k - 1)).norm()).sum()
     }
 
-    fn polyline_motion(&self, distance_m: f64, speed_mps: f64, repeat: bool) -> Motion {
-        let n = self.vertex_count();
-        let total = self.polyline_length_m();
-        let mut s = distance_m;
-        if repeat && total > 0.0 {
-            s = s.rem_euclid(total);
-        }
-        let mut last_dir = Vector3::zeros();
-        for k in 1..n {
-            let a = self.vertex(k - 1);
-            let b = self.vertex(k);
-            let seg = b - a;
-            let len = seg.norm();
-            if len <= 0.0 {
-                continue;
-            }
-            let dir = seg / len;
-            if s < len {
-                return (a + dir * s, dir * speed_mps, Vector3::zeros());
-            }
-            s -= len;
-            last_dir = dir;
-        }
-        // At (or numerically just past) the last vertex.
-        (
-            self.vertex(n.saturating_sub(1)),
-            last_dir * speed_mps,
-            Vector3::zeros(),
-        )
-    }
-
-    fn motion(&self, t: f64) -> Motion {
+    /// Position, velocity and acceleration at time `t` of the constant-speed motion; `polyline`
+    /// is this path's (empty for paths that are not polylines).
+    fn motion(&self, t: f64, polyline: &Polyline) -> Motion {
         match self {
             Self::Hold { position, .. } => (Vector3::from(*position), Vector3::zeros(), Vector3::zeros()),
             Self::Line {
@@ -561,11 +538,109 @@ impl PathSpec {
                     Vector3::new(-c, -s, 0.0) * (radius_m * omega * omega),
                 )
             }
-            Self::SquareSwipe { speed_mps, .. } => self.polyline_motion(speed_mps * t, *speed_mps, false),
+            Self::SquareSwipe { speed_mps, .. } => polyline.motion(speed_mps * t, *speed_mps, false),
             Self::Waypoints {
                 speed_mps, repeat, ..
-            } => self.polyline_motion(speed_mps * t, *speed_mps, *repeat),
+            } => polyline.motion(speed_mps * t, *speed_mps, *repeat),
         }
+    }
+}
+
+/// A path laid out once to be sampled many times (a robot follows its path at 100 Hz, the world
+/// check samples it every 0.05 s): its timing and its polyline's segments are computed when it
+/// is made. Its samples are those of [`PathSpec::sample`], bit for bit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReferencePath {
+    spec: PathSpec,
+    timing: Timing,
+    polyline: Polyline,
+}
+
+impl From<PathSpec> for ReferencePath {
+    fn from(spec: PathSpec) -> Self {
+        Self {
+            timing: spec.timing(),
+            polyline: Polyline::new(&spec),
+            spec,
+        }
+    }
+}
+
+impl ReferencePath {
+    /// The reference at time `t_s`, as [`PathSpec::sample`].
+    pub fn sample(&self, t_s: f64) -> PathSample {
+        self.spec.sample_with(&self.timing, &self.polyline, t_s)
+    }
+
+    /// The path as written.
+    pub fn spec(&self) -> &PathSpec {
+        &self.spec
+    }
+}
+
+/// One non-degenerate segment of a polyline.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Segment {
+    start: Vector3<f64>,
+    /// Unit vector from the segment's start to its end.
+    direction: Vector3<f64>,
+    length_m: f64,
+}
+
+/// A square swipe's or waypoints' polyline: its segments of non-zero length in order, its
+/// length and its last vertex (empty for the other kinds).
+#[derive(Debug, Clone, PartialEq)]
+struct Polyline {
+    segments: Vec<Segment>,
+    length_m: f64,
+    end: Vector3<f64>,
+}
+
+impl Polyline {
+    fn new(spec: &PathSpec) -> Self {
+        let n = spec.vertex_count();
+        let segments = (1..n)
+            .filter_map(|k| {
+                let start = spec.vertex(k - 1);
+                let seg = spec.vertex(k) - start;
+                let length_m = seg.norm();
+                (length_m > 0.0).then(|| Segment {
+                    start,
+                    direction: seg / length_m,
+                    length_m,
+                })
+            })
+            .collect();
+        Self {
+            segments,
+            length_m: spec.polyline_length_m(),
+            end: spec.vertex(n.saturating_sub(1)),
+        }
+    }
+
+    /// Position and velocity `distance_m` along the polyline at `speed_mps`; with `repeat` the
+    /// distance wraps around the closed polyline, without it the motion stops at the last vertex.
+    fn motion(&self, distance_m: f64, speed_mps: f64, repeat: bool) -> Motion {
+        let mut s = distance_m;
+        if repeat && self.length_m > 0.0 {
+            s = s.rem_euclid(self.length_m);
+        }
+        for seg in &self.segments {
+            if s < seg.length_m {
+                return (
+                    seg.start + seg.direction * s,
+                    seg.direction * speed_mps,
+                    Vector3::zeros(),
+                );
+            }
+            s -= seg.length_m;
+        }
+        // At (or numerically just past) the last vertex.
+        let last_direction = self
+            .segments
+            .last()
+            .map_or_else(Vector3::zeros, |seg| seg.direction);
+        (self.end, last_direction * speed_mps, Vector3::zeros())
     }
 }
 

@@ -9,8 +9,8 @@ use nalgebra::{Matrix3, Vector3};
 
 use crate::robot_ekf::{OdometryInput, OdometryModel, RobotEkf, RobotEkfConfig};
 use crate::{
-    EncoderParams, Odometry, OmniGeometry, PathSample, PathSpec, PidGains, RobotsError, SegmentScript,
-    UmbCorrection, WheelSpeedLoop, counts_vector, wrap_angle,
+    EncoderParams, Odometry, OmniGeometry, PathSample, PathSpec, PidGains, ReferencePath, RobotsError,
+    SegmentScript, UmbCorrection, WheelSpeedLoop, counts_vector, wrap_angle,
 };
 
 /// Gain of the path follower on the position error (1/s).
@@ -21,10 +21,16 @@ pub const HEADING_GAIN_PER_S: f64 = 1.0;
 /// What the robot follows.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Reference {
-    /// A path of the world file.
-    Path(PathSpec),
+    /// A path of the world file (boxed: it is much larger than a script).
+    Path(Box<ReferencePath>),
     /// A scripted sequence of moves (UMB calibration runs).
     Script(SegmentScript),
+}
+
+impl From<PathSpec> for Reference {
+    fn from(spec: PathSpec) -> Self {
+        Self::Path(Box::new(spec.into()))
+    }
 }
 
 impl Reference {

@@ -44,7 +44,7 @@ fn drive(reference: Reference, contact_noise: Option<ContactNoise>, seconds: f64
 }
 
 fn line() -> Reference {
-    Reference::Path(PathSpec::Line {
+    Reference::from(PathSpec::Line {
         start: [0.0, 0.0, 0.0],
         end: None,
         direction: Some([1.0, 0.0, 0.0]),
@@ -82,7 +82,7 @@ fn contact_noise_grows_the_covariance_only_while_the_wheels_roll() {
         correlation_length_m: 0.3,
     });
     let hold = || {
-        Reference::Path(PathSpec::Hold {
+        Reference::from(PathSpec::Hold {
             position: [0.0, 0.0, 0.0],
             heading_rad: 0.0,
         })

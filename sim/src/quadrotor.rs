@@ -5,7 +5,7 @@
 
 use nalgebra::{Vector3, Vector4};
 use rapier3d::prelude::RigidBodyHandle;
-use robots::{Mixer, PathSpec, QuadrotorController, QuadrotorSetpoint, QuadrotorState, RotorLag};
+use robots::{Mixer, QuadrotorController, QuadrotorSetpoint, QuadrotorState, ReferencePath, RotorLag};
 use worlds::QuadrotorSpec;
 
 use crate::SimError;
@@ -27,7 +27,7 @@ pub struct QuadrotorRig {
     controller: QuadrotorController,
     mixer: Mixer,
     rotors: RotorLag,
-    path: PathSpec,
+    path: ReferencePath,
     /// The last setpoint (for the estimator's input `u_t`, Eq. 5.2).
     pub setpoint: QuadrotorSetpoint,
     /// The last velocity command of the position loop (m/s).
@@ -55,7 +55,7 @@ impl QuadrotorRig {
             controller,
             mixer,
             rotors,
-            path: spec.path.clone(),
+            path: spec.path.clone().into(),
             setpoint: QuadrotorSetpoint::hold(start, spec.start.yaw_rad),
             commanded_velocity_mps: Vector3::zeros(),
         })

@@ -126,7 +126,7 @@ impl RobotRig {
         let control = RobotLoop::new(
             &config,
             Vector3::new(start.position_m.x, start.position_m.y, start.yaw_rad),
-            Reference::Path(spec.world_path()),
+            Reference::from(spec.world_path()),
         )
         .map_err(err)?;
         Ok(Self {

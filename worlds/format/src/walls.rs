@@ -62,6 +62,28 @@ impl WallSegment {
         (ap - ab * t).norm()
     }
 
+    /// [`Self::centreline_distance_m`] when it is below `limit_m`, else `None`. A point farther
+    /// than `limit_m` from the centreline's bounding box along x or y is rejected without the
+    /// distance (the checks that sample a path every 0.05 s over a whole run ask this for most
+    /// samples).
+    pub fn centreline_distance_below_m(&self, x_m: f64, y_m: f64, limit_m: f64) -> Option<f64> {
+        let [(x0, y0), (x1, y1)] = [
+            (
+                self.start_m[0].min(self.end_m[0]),
+                self.start_m[1].min(self.end_m[1]),
+            ),
+            (
+                self.start_m[0].max(self.end_m[0]),
+                self.start_m[1].max(self.end_m[1]),
+            ),
+        ];
+        if x_m < x0 - limit_m || x_m > x1 + limit_m || y_m < y0 - limit_m || y_m > y1 + limit_m {
+            return None;
+        }
+        let d = self.centreline_distance_m(x_m, y_m);
+        (d < limit_m).then_some(d)
+    }
+
     /// The box's four faces seen from above, as the LRF's scan matcher gets them
     /// ([`robots::scan_match::Segment::box_faces`]): two of length + thickness along the
     /// centreline, two of the thickness across it.
@@ -236,5 +258,35 @@ mod tests {
         };
         assert!((w.centreline_distance_m(1.0, 0.5) - 0.5).abs() < 1e-15);
         assert!((w.centreline_distance_m(5.0, 4.0) - 5.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn the_distance_below_a_limit_agrees_with_the_distance_everywhere_around_a_slanted_wall() {
+        let w = WallSegment {
+            start_m: [1.5, -0.5],
+            end_m: [-0.5, 0.7],
+            thickness_m: 0.1,
+            height_m: 1.0,
+        };
+        let limit_m = 0.3;
+        let (mut near, mut far) = (0, 0);
+        for i in -60..=60 {
+            for j in -60..=60 {
+                let (x, y) = (0.5 + 0.025 * f64::from(i), 0.1 + 0.025 * f64::from(j));
+                let d = w.centreline_distance_m(x, y);
+                let expected = (d < limit_m).then_some(d);
+                assert_eq!(
+                    w.centreline_distance_below_m(x, y, limit_m),
+                    expected,
+                    "at ({x}, {y})"
+                );
+                if expected.is_some() {
+                    near += 1;
+                } else {
+                    far += 1;
+                }
+            }
+        }
+        assert!(near > 1000 && far > 1000, "{near} points near, {far} far");
     }
 }

@@ -4,8 +4,8 @@
 use std::path::Path;
 
 use nalgebra::Vector3;
-use robots::RobotsError;
 use robots::scan_match::{ScanMatcher, Segment};
+use robots::{ReferencePath, RobotsError};
 use serde::Deserialize;
 
 use crate::check::{self, Check, Issue};
@@ -448,8 +448,9 @@ impl World {
             return Ok(());
         }
         for (i, robot) in self.robots.iter().enumerate() {
-            let path = robot.world_path();
+            let path = ReferencePath::from(robot.world_path());
             let end_s = path
+                .spec()
                 .duration_s()
                 .map_or(self.settings.duration_s, |d| d.min(self.settings.duration_s));
             let r = robot.chassis.radius_m;
@@ -462,8 +463,7 @@ impl World {
                     source, segment: w, ..
                 } in &walls
                 {
-                    let d = w.centreline_distance_m(p.x, p.y);
-                    if d < r + w.thickness_m / 2.0 {
+                    if let Some(d) = w.centreline_distance_below_m(p.x, p.y, r + w.thickness_m / 2.0) {
                         return Err(check::inconsistent(
                             FieldPath::root().key("robot").index(i).key("path"),
                             format!(
@@ -499,8 +499,8 @@ impl World {
                 |NamedWall {
                      source, segment: w, ..
                  }| {
-                    let d = w.centreline_distance_m(p.x, p.y);
-                    (p.z < w.height_m && d < body_half_m + w.thickness_m / 2.0).then(|| (source.clone(), d))
+                    let d = w.centreline_distance_below_m(p.x, p.y, body_half_m + w.thickness_m / 2.0)?;
+                    (p.z < w.height_m).then(|| (source.clone(), d))
                 },
             )
         };
@@ -517,15 +517,16 @@ impl World {
                 ),
             ));
         }
-        let end_s = quad
-            .path
+        let path = ReferencePath::from(quad.path.clone());
+        let end_s = path
+            .spec()
             .duration_s()
             .map_or(self.settings.duration_s, |d| d.min(self.settings.duration_s));
         // The duration is validated to be at most 1e6 s, so the count is small and exact.
         let steps = (end_s / PATH_CHECK_STEP_S).ceil() as usize;
         for k in 0..=steps {
             let t_s = (k as f64 * PATH_CHECK_STEP_S).min(end_s);
-            let p = quad.path.sample(t_s).position;
+            let p = path.sample(t_s).position;
             if let Some((source, d)) = inside(p) {
                 return Err(check::inconsistent(
                     quad_path.key("path"),

@@ -1,6 +1,9 @@
 //! UMB calibration in simulation recovers the true wheel factors (Sec. 4.1, Table 4.1).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod cli_support;
+
+use cli_support::mrl_printed;
 use sim::calibration::calibrate;
 use worlds::{World, shipped_world_path};
 
@@ -38,16 +41,11 @@ fn umb_calibration_recovers_table_4_1_factors() {
 
 #[test]
 fn mrl_calibrate_prints_the_factors_and_check_rejects_bad_worlds() {
-    let mrl = env!("CARGO_BIN_EXE_mrl");
-    let out = std::process::Command::new(mrl)
-        .args([
-            "calibrate",
-            &shipped_world_path("umb_calibration.toml").to_string_lossy(),
-        ])
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let text = String::from_utf8_lossy(&out.stdout);
+    let (status, text, stderr) = mrl_printed(&[
+        "calibrate",
+        &shipped_world_path("umb_calibration.toml").to_string_lossy(),
+    ]);
+    assert!(status.success(), "{stderr}");
     assert!(text.contains("c_umb = [1.01"), "{text}");
 
     for (file, field) in [
@@ -59,12 +57,8 @@ fn mrl_calibrate_prints_the_factors_and_check_rejects_bad_worlds() {
     ] {
         let path = shipped_world_path("format/tests/bad").join(file);
         let good = shipped_world_path("hover.toml");
-        let out = std::process::Command::new(mrl)
-            .args(["check", &good.to_string_lossy(), &path.to_string_lossy()])
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{file}: {err}");
+        let (status, _, err) = mrl_printed(&["check", &good.to_string_lossy(), &path.to_string_lossy()]);
+        assert_eq!(status.code(), Some(2), "{file}: {err}");
         assert_eq!(err.trim().lines().count(), 1, "{file}: one line expected: {err}");
         assert!(err.contains(file) && err.contains(field), "{file}: {err}");
         // file:line:column
@@ -79,24 +73,16 @@ fn mrl_calibrate_prints_the_factors_and_check_rejects_bad_worlds() {
 
 #[test]
 fn check_reports_every_bad_world_not_only_the_first() {
-    let mrl = env!("CARGO_BIN_EXE_mrl");
     let bad = shipped_world_path("format/tests/bad");
     let (a, b) = (bad.join("unknown_field.toml"), bad.join("triangle.toml"));
     let good = shipped_world_path("hover.toml");
-    let out = std::process::Command::new(mrl)
-        .args([
-            "check",
-            &a.to_string_lossy(),
-            &good.to_string_lossy(),
-            &b.to_string_lossy(),
-        ])
-        .output()
-        .unwrap();
-    let (stdout, stderr) = (
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr),
-    );
-    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    let (status, stdout, stderr) = mrl_printed(&[
+        "check",
+        &a.to_string_lossy(),
+        &good.to_string_lossy(),
+        &b.to_string_lossy(),
+    ]);
+    assert_eq!(status.code(), Some(2), "{stderr}");
     let lines: Vec<&str> = stderr.trim().lines().collect();
     assert_eq!(lines.len(), 2, "one line per bad file: {stderr}");
     assert!(
@@ -112,17 +98,9 @@ fn check_reports_every_bad_world_not_only_the_first() {
 
 #[test]
 fn check_of_a_directory_validates_its_world_files_and_skips_cargo_toml() {
-    let mrl = env!("CARGO_BIN_EXE_mrl");
     let dir = shipped_world_path("hover.toml").parent().unwrap().to_path_buf();
-    let out = std::process::Command::new(mrl)
-        .args(["check", &dir.to_string_lossy()])
-        .output()
-        .unwrap();
-    let (stdout, stderr) = (
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr),
-    );
-    assert!(out.status.success(), "{stderr}");
+    let (status, stdout, stderr) = mrl_printed(&["check", &dir.to_string_lossy()]);
+    assert!(status.success(), "{stderr}");
     let shipped = std::fs::read_dir(&dir)
         .unwrap()
         .filter_map(|e| e.ok())
@@ -157,16 +135,11 @@ fn check_of_every_toml_file_in_worlds_passes() {
         .collect();
     files.sort();
     assert!(files.len() >= 11, "{files:?}");
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_mrl"))
-        .arg("check")
-        .args(&files)
-        .output()
-        .unwrap();
-    let (stdout, stderr) = (
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr),
-    );
-    assert!(out.status.success(), "{stdout}{stderr}");
+    let args: Vec<&str> = std::iter::once("check")
+        .chain(files.iter().map(String::as_str))
+        .collect();
+    let (status, stdout, stderr) = mrl_printed(&args);
+    assert!(status.success(), "{stdout}{stderr}");
     assert_eq!(
         stdout.lines().filter(|l| l.contains(": ok (")).count(),
         files.len(),
@@ -179,16 +152,13 @@ fn check_of_every_toml_file_in_worlds_passes() {
 /// the noise.
 #[test]
 fn mrl_calibrate_takes_a_seed_and_overrides() {
-    let mrl = env!("CARGO_BIN_EXE_mrl");
-    let world = shipped_world_path("umb_calibration.toml");
+    let world = shipped_world_path("umb_calibration.toml")
+        .to_string_lossy()
+        .into_owned();
     let calibrate = |extra: &[&str]| {
-        let out = std::process::Command::new(mrl)
-            .args(["calibrate", &world.to_string_lossy()])
-            .args(extra)
-            .output()
-            .unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-        let text = String::from_utf8_lossy(&out.stdout).into_owned();
+        let args = [&["calibrate", world.as_str()][..], extra].concat();
+        let (status, text, stderr) = mrl_printed(&args);
+        assert!(status.success(), "{stderr}");
         let e_b = text
             .lines()
             .find(|l| l.starts_with("e_b = ["))

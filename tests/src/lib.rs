@@ -157,6 +157,18 @@ impl Tracking {
     }
 }
 
+impl std::fmt::Display for Tracking {
+    /// What [`Self::whole_run`] judged, for a failing assertion's message.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "initialised at {:?} s, max error {:.3} m (at most {TRACKED_THRESHOLD_M} m wanted), lost at \
+             {:?} s, tracked {:.4}",
+            self.initialised_at_s, self.max_error_m, self.lost_at_s, self.tracked_fraction
+        )
+    }
+}
+
 /// Every estimator of `run` with its tracking, by name.
 pub fn trackings(run: &Run) -> BTreeMap<String, Tracking> {
     run.summary

@@ -70,14 +70,6 @@ fn triad_sequence_of_lap_2_equals_that_of_lap_3() {
 fn every_estimator_tracks_the_whole_run() {
     let run = circle_moving();
     for (name, t) in trackings(run) {
-        assert!(
-            t.whole_run(),
-            "{name}: initialised at {:?} s, max error {:.3} m (at most 0.5 m wanted), lost at {:?} s, \
-             tracked {:.4}",
-            t.initialised_at_s,
-            t.max_error_m,
-            t.lost_at_s,
-            t.tracked_fraction
-        );
+        assert!(t.whole_run(), "{name}: {t}");
     }
 }

@@ -25,15 +25,7 @@ fn every_estimator_tracks_the_whole_run() {
     let all = trackings(run);
     assert_eq!(all.len(), 3, "estimators {:?}", all.keys().collect::<Vec<_>>());
     for (name, t) in all {
-        assert!(
-            t.whole_run(),
-            "{name}: initialised at {:?} s, max error {:.3} m (at most 0.5 m wanted), lost at {:?} s, \
-             tracked {:.4}",
-            t.initialised_at_s,
-            t.max_error_m,
-            t.lost_at_s,
-            t.tracked_fraction
-        );
+        assert!(t.whole_run(), "{name}: {t}");
     }
 }
 

@@ -424,6 +424,30 @@ pub struct Estimate {
     pub velocity_cov: Matrix3<f64>,
 }
 
+impl From<InitialState> for Estimate {
+    /// The belief an estimator starts from, as the belief it reports.
+    fn from(s: InitialState) -> Self {
+        Self {
+            position: s.position,
+            velocity: s.velocity,
+            position_cov: s.position_cov,
+            velocity_cov: s.velocity_cov,
+        }
+    }
+}
+
+impl From<Estimate> for InitialState {
+    /// A reported belief as the state to restart from.
+    fn from(e: Estimate) -> Self {
+        Self {
+            position: e.position,
+            velocity: e.velocity,
+            position_cov: e.position_cov,
+            velocity_cov: e.velocity_cov,
+        }
+    }
+}
+
 /// What one measurement update did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct UpdateReport {

@@ -26,10 +26,10 @@ mod throttle;
 
 pub use error::RecordingError;
 pub use frames::{
-    Belief, CameraRangeFrame, EstimatorMetrics, EstimatorState, FixInput, FloorPatchInfo, FormationFrame,
-    Frame, LaserScanFrame, LogEvent, LogLevel, Mat3, MeasurementUsed, MetricsFrame, MrlInputRecord,
-    MrlInputsFrame, MrlStepFrame, Pose2, Pose3, RangeInput, RobotEstimateFrame, RobotInfo, RobotMetrics,
-    RunHeader, SolvabilitySliceFrame, TriadChoice, TruthFrame, Vec3, WallInfo,
+    CameraRangeFrame, EstimatorMetrics, EstimatorState, FixInput, FloorPatchInfo, FormationFrame, Frame,
+    LaserScanFrame, LogEvent, LogLevel, Mat3, MeasurementUsed, MetricsFrame, MrlInputsFrame, MrlStepFrame,
+    Pose2, Pose3, RangeInput, RobotEstimateFrame, RobotInfo, RobotMetrics, RunHeader, SolvabilitySliceFrame,
+    TriadChoice, TruthFrame, Vec3, WallInfo,
 };
 pub use mcap_blueprint::{MCAP_SCENE_VIEW, MCAP_TIMELINE, write_mcap_blueprint};
 pub use mcap_integrity::{Damage, DamagedPart};

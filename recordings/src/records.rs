@@ -9,16 +9,17 @@
 use prost::Message;
 
 use localization::LocalizationError;
-use localization::estimator::UpdateReport;
+use localization::estimator::{Estimate, InitialState, UpdateReport};
 use localization::metrics::SolvabilityVerdict;
-use localization::mrl::{FixFailures, UpdateOutcome};
+use localization::mrl::{FixFailures, MrlInput, UpdateOutcome};
 
 use crate::codec::schema_name;
+use crate::geometry::{mat3_from_na, mat3_to_na, vec3_to_na};
 
 use crate::frames::{
-    Belief, CameraRangeFrame, EstimatorMetrics, EstimatorState, FixInput, FloorPatchInfo, FormationFrame,
-    Mat3, MeasurementUsed, MetricsFrame, MrlInputRecord, MrlInputsFrame, MrlStepFrame, Pose2, Pose3,
-    RangeInput, RobotEstimateFrame, RobotInfo, RobotMetrics, RunHeader, TriadChoice, TruthFrame, WallInfo,
+    CameraRangeFrame, EstimatorMetrics, EstimatorState, FixInput, FloorPatchInfo, FormationFrame, Mat3,
+    MeasurementUsed, MetricsFrame, MrlInputsFrame, MrlStepFrame, Pose2, Pose3, RangeInput,
+    RobotEstimateFrame, RobotInfo, RobotMetrics, RunHeader, TriadChoice, TruthFrame, WallInfo,
 };
 
 /// The prost types generated from `proto/mrl.proto` (package `mrl`), for readers that want
@@ -212,19 +213,23 @@ fn pose3_from(p: &proto::Pose3, field: &str) -> Result<Pose3, String> {
     })
 }
 
-fn fill_belief(b: &Belief, m: &mut proto::Belief) {
-    set(&mut m.position_m, &b.position_m);
-    set(&mut m.velocity_mps, &b.velocity_mps);
-    set_mat3(&mut m.position_cov_m2, &b.position_cov_m2);
-    set_mat3(&mut m.velocity_cov_m2ps2, &b.velocity_cov_m2ps2);
+/// `mrl.Belief`: an estimator's belief over `x = [p, v]` (Eq. 5.3), after a step or (as an
+/// [`localization::estimator::InitialState`]) the one a reset takes.
+fn fill_belief(b: &Estimate, m: &mut proto::Belief) {
+    set(&mut m.position_m, b.position.as_slice());
+    set(&mut m.velocity_mps, b.velocity.as_slice());
+    set_mat3(&mut m.position_cov_m2, &mat3_from_na(&b.position_cov));
+    set_mat3(&mut m.velocity_cov_m2ps2, &mat3_from_na(&b.velocity_cov));
 }
 
-fn belief_from(b: &proto::Belief, field: &str) -> Result<Belief, String> {
-    Ok(Belief {
-        position_m: arr(&b.position_m, &format!("{field}.position_m"))?,
-        velocity_mps: arr(&b.velocity_mps, &format!("{field}.velocity_mps"))?,
-        position_cov_m2: mat3_from(&b.position_cov_m2, &format!("{field}.position_cov_m2"))?,
-        velocity_cov_m2ps2: mat3_from(&b.velocity_cov_m2ps2, &format!("{field}.velocity_cov_m2ps2"))?,
+fn belief_from(b: &proto::Belief, field: &str) -> Result<Estimate, String> {
+    let v3 = |v: &[f64], name: &str| arr(v, &format!("{field}.{name}")).map(|a| vec3_to_na(&a));
+    let m3 = |v: &[f64], name: &str| mat3_from(v, &format!("{field}.{name}")).map(|m| mat3_to_na(&m));
+    Ok(Estimate {
+        position: v3(&b.position_m, "position_m")?,
+        velocity: v3(&b.velocity_mps, "velocity_mps")?,
+        position_cov: m3(&b.position_cov_m2, "position_cov_m2")?,
+        velocity_cov: m3(&b.velocity_cov_m2ps2, "velocity_cov_m2ps2")?,
     })
 }
 
@@ -448,7 +453,7 @@ fn outcome_from(o: proto::estimator_state::Outcome) -> UpdateOutcome {
 
 fn fill_estimator_state(e: &EstimatorState, m: &mut proto::EstimatorState) {
     set_str(&mut m.name, &e.name);
-    fill_opt(&mut m.reset, e.reset.as_ref(), fill_belief);
+    fill_opt(&mut m.reset, e.reset.map(Estimate::from).as_ref(), fill_belief);
     m.predicted = e.predicted;
     m.measurement = match e.measurement {
         MeasurementUsed::None => proto::MeasurementUsed::None,
@@ -468,7 +473,11 @@ fn estimator_state_from(e: proto::EstimatorState) -> Result<EstimatorState, Stri
         Err(_) => return Err(format!("measurement {} is not a MeasurementUsed", e.measurement)),
     };
     Ok(EstimatorState {
-        reset: e.reset.as_ref().map(|b| belief_from(b, "reset")).transpose()?,
+        reset: (e
+            .reset
+            .as_ref()
+            .map(|b| belief_from(b, "reset").map(InitialState::from)))
+        .transpose()?,
         predicted: e.predicted,
         measurement,
         outcome: e.outcome.map(outcome_from),
@@ -556,35 +565,38 @@ impl Record for MrlInputsFrame {
         m.step = self.step;
         set(&mut m.u_t_mps, &self.u_t_mps);
         fill_each(&mut m.inputs, &self.inputs, |r, d| match *r {
-            MrlInputRecord::Pose {
+            MrlInput::RobotPose {
                 robot_index,
                 t_ns,
-                station_m,
-                station_cov_m2,
+                position,
+                covariance,
             } => {
                 if !matches!(d.input, Some(Input::Pose(_))) {
                     d.input = Some(Input::Pose(proto::PoseInput::default()));
                 }
                 if let Some(Input::Pose(p)) = &mut d.input {
-                    p.robot_index = robot_index;
+                    p.robot_index = robot_index as u32;
                     p.t_ns = t_ns;
-                    set(&mut p.station_m, &station_m);
-                    set_mat3(&mut p.station_cov_m2, &station_cov_m2);
+                    set(&mut p.station_m, position.as_slice());
+                    set_mat3(&mut p.station_cov_m2, &mat3_from_na(&covariance));
                 }
             }
-            MrlInputRecord::Range {
+            MrlInput::Range {
                 robot_index,
                 t_ns,
                 range_m,
                 sigma_m,
             } => {
                 d.input = Some(Input::Range(proto::RangeReading {
-                    robot_index,
+                    robot_index: robot_index as u32,
                     t_ns,
                     range_m,
                     sigma_m,
                 }));
             }
+            // Not a recorded input (the frame's own step is its `t_ns` and `u_t_mps`): the
+            // writers refuse such a frame (`MrlInputsFrame::validate`) before encoding it.
+            MrlInput::Step { .. } => d.input = None,
         });
         m.beliefs_fnv1a = self.beliefs_fnv1a;
         m.solvability_check_fnv1a = self.solvability.map(|c| c.fingerprint);
@@ -593,16 +605,16 @@ impl Record for MrlInputsFrame {
 
     fn from_msg(m: proto::MrlInputs) -> Result<Self, String> {
         use proto::mrl_input::Input;
-        let input = |r: &proto::MrlInput| -> Result<MrlInputRecord, String> {
+        let input = |r: &proto::MrlInput| -> Result<MrlInput, String> {
             match &r.input {
-                Some(Input::Pose(p)) => Ok(MrlInputRecord::Pose {
-                    robot_index: p.robot_index,
+                Some(Input::Pose(p)) => Ok(MrlInput::RobotPose {
+                    robot_index: p.robot_index as usize,
                     t_ns: p.t_ns,
-                    station_m: arr(&p.station_m, "pose.station_m")?,
-                    station_cov_m2: mat3_from(&p.station_cov_m2, "pose.station_cov_m2")?,
+                    position: vec3_to_na(&arr(&p.station_m, "pose.station_m")?),
+                    covariance: mat3_to_na(&mat3_from(&p.station_cov_m2, "pose.station_cov_m2")?),
                 }),
-                Some(Input::Range(g)) => Ok(MrlInputRecord::Range {
-                    robot_index: g.robot_index,
+                Some(Input::Range(g)) => Ok(MrlInput::Range {
+                    robot_index: g.robot_index as usize,
                     t_ns: g.t_ns,
                     range_m: g.range_m,
                     sigma_m: g.sigma_m,
@@ -706,6 +718,7 @@ impl Record for FormationFrame {
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
+    use nalgebra::{Matrix3, Vector3};
 
     fn bits(m: &Mat3) -> Vec<u64> {
         m.iter().flatten().map(|x| x.to_bits()).collect()
@@ -781,12 +794,12 @@ mod tests {
         assert_eq!(back.nees.map(f64::to_bits), Some((-0.0f64).to_bits()));
     }
 
-    fn belief(x: f64) -> Belief {
-        Belief {
-            position_m: [x, 2.0, 3.0],
-            velocity_mps: [0.1, 0.2, 0.3],
-            position_cov_m2: [[1.0, 0.1, 0.0], [0.1, 1.0, 0.0], [0.0, 0.0, 2.0]],
-            velocity_cov_m2ps2: [[1.0, 0.0, 0.0], [0.5, 1.0, 0.0], [0.0, 0.0, 1.0]],
+    fn belief(x: f64) -> Estimate {
+        Estimate {
+            position: Vector3::new(x, 2.0, 3.0),
+            velocity: Vector3::new(0.1, 0.2, 0.3),
+            position_cov: Matrix3::new(1.0, 0.1, 0.0, 0.1, 1.0, 0.0, 0.0, 0.0, 2.0),
+            velocity_cov: Matrix3::new(1.0, 0.0, 0.0, 0.5, 1.0, 0.0, 0.0, 0.0, 1.0),
         }
     }
 
@@ -818,7 +831,7 @@ mod tests {
             },
             estimators: vec![EstimatorState {
                 name: if reset { "ekf".into() } else { "pf".into() },
-                reset: reset.then(|| belief(0.5)),
+                reset: reset.then(|| belief(0.5).into()),
                 predicted: !reset,
                 measurement: MeasurementUsed::Ranges,
                 outcome,
@@ -862,14 +875,14 @@ mod tests {
             inputs: (0..3)
                 .map(|i| {
                     if poses == (i % 2 == 0) {
-                        MrlInputRecord::Pose {
+                        MrlInput::RobotPose {
                             robot_index: i,
                             t_ns: 3,
-                            station_m: [1.0, 2.0, 0.3],
-                            station_cov_m2: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]],
+                            position: Vector3::new(1.0, 2.0, 0.3),
+                            covariance: Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 0.0)),
                         }
                     } else {
-                        MrlInputRecord::Range {
+                        MrlInput::Range {
                             robot_index: i,
                             t_ns: 4,
                             range_m: 2.0,

@@ -242,15 +242,15 @@ fn mrl_steps_and_record_frames_round_trip_bit_exact() {
     // Awkward values in an MRL step: signed zero, subnormal, extremes, non-terminating binary.
     if let Some(AnyFrame::Step(s)) = f.iter_mut().find(|x| matches!(x, AnyFrame::Step(_))) {
         s.u_t_mps = [-0.0, 5e-324, 0.1 + 0.2];
-        s.estimators[0].belief.as_mut().unwrap().position_m = [
+        s.estimators[0].belief.as_mut().unwrap().position = nalgebra::Vector3::new(
             1.7976931348623157e308,
             -2.2250738585072014e-308,
             std::f64::consts::PI,
-        ];
-        s.estimators[1].belief.as_mut().unwrap().position_cov_m2[0][1] = f64::EPSILON;
-        s.estimators[1].belief.as_mut().unwrap().position_cov_m2[1][0] = f64::EPSILON;
+        );
+        s.estimators[1].belief.as_mut().unwrap().position_cov[(0, 1)] = f64::EPSILON;
+        s.estimators[1].belief.as_mut().unwrap().position_cov[(1, 0)] = f64::EPSILON;
         // An asymmetric matrix takes the three-row form and must survive too.
-        s.estimators[2].belief.as_mut().unwrap().velocity_cov_m2ps2[0][2] += 1e-12;
+        s.estimators[2].belief.as_mut().unwrap().velocity_cov[(0, 2)] += 1e-12;
     }
     if let Some(AnyFrame::RobotEstimate(e)) = f.iter_mut().find(|x| matches!(x, AnyFrame::RobotEstimate(_))) {
         e.covariance[1][0] = -e.covariance[0][1];
@@ -473,7 +473,7 @@ fn bad_frames_are_refused_with_typed_errors() {
             }
         })
         .unwrap();
-    step.estimators[1].belief.as_mut().unwrap().position_m[2] = f64::NAN;
+    step.estimators[1].belief.as_mut().unwrap().position[2] = f64::NAN;
     match w.write_mrl_step(&step).unwrap_err() {
         RecordingError::NonFinite { field, .. } => assert_eq!(field, "pf.belief.position_m[2]"),
         e => panic!("unexpected {e}"),

@@ -1,7 +1,9 @@
 //! The frames' value checks: finiteness and the fields' names in the errors.
 
-use super::{Belief, Mat3, Pose3, RunHeader};
+use super::{Mat3, Pose3, RunHeader};
 use crate::RecordingError;
+use localization::estimator::Estimate;
+use nalgebra::Matrix3;
 
 /// Whether every value is finite (the fast path of the checks: field names are only formatted
 /// for a frame that fails).
@@ -13,11 +15,11 @@ pub(super) fn finite_m3(m: &Mat3) -> bool {
     m.iter().all(|row| finite(row))
 }
 
-pub(super) fn finite_belief(b: &Belief) -> bool {
-    finite(&b.position_m)
-        && finite(&b.velocity_mps)
-        && finite_m3(&b.position_cov_m2)
-        && finite_m3(&b.velocity_cov_m2ps2)
+pub(super) fn finite_belief(b: &Estimate) -> bool {
+    finite(b.position.as_slice())
+        && finite(b.velocity.as_slice())
+        && finite(b.position_cov.as_slice())
+        && finite(b.velocity_cov.as_slice())
 }
 
 /// Checks the values of one frame and names the first bad field.
@@ -62,10 +64,21 @@ impl Checker {
     }
 
     pub(crate) fn m3(&self, field: &str, m: &Mat3) -> Result<(), RecordingError> {
-        for (r, row) in m.iter().enumerate() {
-            for (c, v) in row.iter().enumerate() {
+        self.matrix(field, |r, c| m[r][c])
+    }
+
+    /// [`Checker::m3`] of a nalgebra matrix: the entries are named row-major all the same.
+    pub(crate) fn na_m3(&self, field: &str, m: &Matrix3<f64>) -> Result<(), RecordingError> {
+        self.matrix(field, |r, c| m[(r, c)])
+    }
+
+    /// The first non-finite entry `at(row, col)` of a 3x3 matrix, named `field[row][col]`.
+    fn matrix(&self, field: &str, at: impl Fn(usize, usize) -> f64) -> Result<(), RecordingError> {
+        for r in 0..3 {
+            for c in 0..3 {
+                let v = at(r, c);
                 if !v.is_finite() {
-                    return self.f(&format!("{field}[{r}][{c}]"), *v);
+                    return self.f(&format!("{field}[{r}][{c}]"), v);
                 }
             }
         }
@@ -80,14 +93,15 @@ impl Checker {
         self.all(&format!("{field}.orientation_xyzw"), &p.orientation_xyzw)
     }
 
-    pub(crate) fn belief(&self, field: &str, b: &Belief) -> Result<(), RecordingError> {
+    /// Checks a belief, its parts named as in the record (`mrl.Belief`).
+    pub(crate) fn belief(&self, field: &str, b: &Estimate) -> Result<(), RecordingError> {
         if finite_belief(b) {
             return Ok(());
         }
-        self.all(&format!("{field}.position_m"), &b.position_m)?;
-        self.all(&format!("{field}.velocity_mps"), &b.velocity_mps)?;
-        self.m3(&format!("{field}.position_cov_m2"), &b.position_cov_m2)?;
-        self.m3(&format!("{field}.velocity_cov_m2ps2"), &b.velocity_cov_m2ps2)
+        self.all(&format!("{field}.position_m"), b.position.as_slice())?;
+        self.all(&format!("{field}.velocity_mps"), b.velocity.as_slice())?;
+        self.na_m3(&format!("{field}.position_cov_m2"), &b.position_cov)?;
+        self.na_m3(&format!("{field}.velocity_cov_m2ps2"), &b.velocity_cov)
     }
 
     pub(crate) fn invalid(&self, reason: impl Into<String>) -> RecordingError {

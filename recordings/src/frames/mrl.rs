@@ -3,8 +3,9 @@
 use super::check::{Checker, finite, finite_belief, finite_m3};
 use super::{Frame, Mat3, RunHeader, Vec3};
 use crate::RecordingError;
+use localization::estimator::{Estimate, InitialState};
 use localization::metrics::SolvabilityVerdict;
-use localization::mrl::{FixFailures, UpdateOutcome};
+use localization::mrl::{FixFailures, MrlInput, UpdateOutcome};
 
 /// The triad `f_abc` chosen at an MRL step (Eq. 8.1, Table 9.1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -47,46 +48,6 @@ pub struct RangeInput {
     pub measured_t_ns: i64,
 }
 
-/// One input of the MRL node (see [`MrlInputsFrame`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum MrlInputRecord {
-    /// A robot's station pose (`push_robot_pose`): the camera centre as the robot estimates it.
-    Pose {
-        /// Index of the robot in [`RunHeader::robots`] (0-based, the node's robot index).
-        robot_index: u32,
-        /// Time of the pose, ns.
-        t_ns: i64,
-        /// Station position `[x, y, camera height]`, m.
-        station_m: Vec3,
-        /// Its covariance, m².
-        station_cov_m2: Mat3,
-    },
-    /// A camera range (`push_range`).
-    Range {
-        /// Index of the robot in [`RunHeader::robots`] (0-based).
-        robot_index: u32,
-        /// Time the range was measured, ns.
-        t_ns: i64,
-        /// Measured range, m.
-        range_m: f64,
-        /// Its standard deviation, m.
-        sigma_m: f64,
-    },
-}
-
-/// An estimator's belief over the state `x = [p, v]` (Eq. 5.3): also what `reset` takes.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Belief {
-    /// Position `p`, m.
-    pub position_m: Vec3,
-    /// Velocity `v`, m/s.
-    pub velocity_mps: Vec3,
-    /// Covariance of the position, m².
-    pub position_cov_m2: Mat3,
-    /// Covariance of the velocity, (m/s)².
-    pub velocity_cov_m2ps2: Mat3,
-}
-
 /// Which of the step's measurements an estimator was updated with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum MeasurementUsed {
@@ -104,17 +65,18 @@ pub struct EstimatorState {
     /// The estimator's name (one of [`RunHeader::estimators`]).
     pub name: String,
     /// `Some(initial)` when the estimator was reset to `initial` before this step's predict
-    /// (absent from the record when `None`).
-    pub reset: Option<Belief>,
+    /// (absent from the record when `None`); recorded as a belief over `x = [p, v]`
+    /// (Eq. 5.3), like [`EstimatorState::belief`].
+    pub reset: Option<InitialState>,
     /// Whether `predict(u_t_mps, dt_s)` was called this step.
     pub predicted: bool,
     /// Which measurement the update used.
     pub measurement: MeasurementUsed,
     /// What the update did; `None` when no update was attempted.
     pub outcome: Option<UpdateOutcome>,
-    /// The belief after the step (`estimate()`); `None` while the estimators wait for their
-    /// first fix.
-    pub belief: Option<Belief>,
+    /// The belief after the step (`estimate()`) over `x = [p, v]` (Eq. 5.3); `None` while the
+    /// estimators wait for their first fix.
+    pub belief: Option<Estimate>,
     /// NEES of the position against the truth, when the covariance is positive definite.
     pub nees: Option<f64>,
 }
@@ -166,8 +128,10 @@ pub struct MrlInputsFrame {
     pub step: u64,
     /// Commanded quadrotor velocity `u_t` given to the step, m/s.
     pub u_t_mps: Vec3,
-    /// The inputs before the step, in the order they were given.
-    pub inputs: Vec<MrlInputRecord>,
+    /// The robot poses and camera ranges given before the step, in order, as the node logged
+    /// them (robot indices as the node counts them, 0-based in [`RunHeader::robots`]); the step
+    /// itself is `t_ns` and `u_t_mps`, so an [`MrlInput::Step`] here is an invalid frame.
+    pub inputs: Vec<MrlInput>,
     /// A fingerprint of every estimator's belief after the step, so that a replay can check
     /// that it reproduced the run bit for bit without reading the step records: FNV-1a (64
     /// bit, offset basis `0xcbf29ce484222325`, prime `0x100000001b3`) over 64-bit words: for
@@ -223,8 +187,8 @@ impl Frame for MrlStepFrame {
             )));
         }
         for e in &self.estimators {
-            if let Some(reset) = e.reset.as_ref().filter(|b| !finite_belief(b)) {
-                c.belief(&format!("{}.reset", e.name), reset)?;
+            if let Some(reset) = e.reset.map(Estimate::from).filter(|b| !finite_belief(b)) {
+                c.belief(&format!("{}.reset", e.name), &reset)?;
             }
             if let Some(belief) = e.belief.as_ref().filter(|b| !finite_belief(b)) {
                 c.belief(&format!("{}.belief", e.name), belief)?;
@@ -262,19 +226,19 @@ impl Frame for MrlInputsFrame {
         c.all("u_t_mps", &self.u_t_mps)?;
         for (i, input) in self.inputs.iter().enumerate() {
             let index = match input {
-                MrlInputRecord::Pose {
+                MrlInput::RobotPose {
                     robot_index,
-                    station_m,
-                    station_cov_m2,
+                    position,
+                    covariance,
                     ..
                 } => {
-                    if !(finite(station_m) && finite_m3(station_cov_m2)) {
-                        c.all(&format!("inputs[{i}].station_m"), station_m)?;
-                        c.m3(&format!("inputs[{i}].station_cov_m2"), station_cov_m2)?;
+                    if !(finite(position.as_slice()) && finite(covariance.as_slice())) {
+                        c.all(&format!("inputs[{i}].station_m"), position.as_slice())?;
+                        c.na_m3(&format!("inputs[{i}].station_cov_m2"), covariance)?;
                     }
                     *robot_index
                 }
-                MrlInputRecord::Range {
+                MrlInput::Range {
                     robot_index,
                     range_m,
                     sigma_m,
@@ -285,8 +249,13 @@ impl Frame for MrlInputsFrame {
                     }
                     *robot_index
                 }
+                MrlInput::Step { .. } => {
+                    return Err(c.invalid(format!(
+                        "inputs[{i}] is a step; a frame holds the inputs before its own step"
+                    )));
+                }
             };
-            if index as usize >= header.robots.len() {
+            if index >= header.robots.len() {
                 return Err(c.invalid(format!(
                     "inputs[{i}].robot_index {index} for {} robots in the header",
                     header.robots.len()

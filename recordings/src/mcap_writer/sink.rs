@@ -8,7 +8,7 @@ use crate::frames::{
     CameraRangeFrame, FormationFrame, Frame, LaserScanFrame, LogEvent, MetricsFrame, MrlInputsFrame,
     MrlStepFrame, Pose2, Pose3, RobotEstimateFrame, SolvabilitySliceFrame, TruthFrame,
 };
-use crate::geometry::{covariance_ellipsoid, yaw_to_quaternion};
+use crate::geometry::{covariance_ellipsoid, mat3_from_na, vec3_from_na, yaw_to_quaternion};
 use crate::sink::FrameSink;
 use crate::style::{self, fg_colour};
 use foxglove::schemas::{
@@ -190,7 +190,7 @@ impl<W: Write + Seek> FrameSink for McapWriter<W> {
             .iter()
             .position(|n| *n == self.header.active_estimator)
             .and_then(|i| frame.estimators.get(i));
-        self.last_uav_estimate = active.and_then(|e| e.belief).map(|b| b.position_m);
+        self.last_uav_estimate = active.and_then(|e| e.belief).map(|b| vec3_from_na(&b.position));
         let triad_changed = frame.triad != self.triad;
         self.triad = frame.triad;
         let initialised = frame.estimators.iter().any(|e| e.belief.is_some());
@@ -203,7 +203,7 @@ impl<W: Write + Seek> FrameSink for McapWriter<W> {
                         transform(
                             t,
                             frame_id::uav_est(&e.name),
-                            &b.position_m,
+                            &vec3_from_na(&b.position),
                             &[0.0, 0.0, 0.0, 1.0],
                         )
                     })
@@ -220,7 +220,7 @@ impl<W: Write + Seek> FrameSink for McapWriter<W> {
                 let mut velocity_covariance = vec![0.0; 36];
                 for r in 0..3 {
                     for c in 0..3 {
-                        velocity_covariance[r * 6 + c] = b.velocity_cov_m2ps2[r][c];
+                        velocity_covariance[r * 6 + c] = b.velocity_cov[(r, c)];
                     }
                 }
                 let odo = Odometry {
@@ -228,12 +228,12 @@ impl<W: Write + Seek> FrameSink for McapWriter<W> {
                     frame_id: frame_id::WORLD.into(),
                     body_frame_id: frame_id::uav_est(&e.name),
                     pose: Some(fg_pose(&Pose3 {
-                        position_m: b.position_m,
+                        position_m: vec3_from_na(&b.position),
                         orientation_xyzw: [0.0, 0.0, 0.0, 1.0],
                     })),
-                    linear_velocity: Some(fg_vec3(&b.velocity_mps)),
+                    linear_velocity: Some(fg_vec3(&vec3_from_na(&b.velocity))),
                     angular_velocity: None,
-                    pose_covariance: position_cov6(&b.position_cov_m2),
+                    pose_covariance: position_cov6(&mat3_from_na(&b.position_cov)),
                     velocity_covariance,
                     metadata: vec![],
                 };
@@ -243,7 +243,8 @@ impl<W: Write + Seek> FrameSink for McapWriter<W> {
             for (i, e) in frame.estimators.iter().enumerate() {
                 let Some(b) = &e.belief else { continue };
                 // A covariance that is not one (round-off gone wrong) is simply not drawn.
-                let Ok(ell) = covariance_ellipsoid(&b.position_cov_m2, style::COVARIANCE_SIGMAS) else {
+                let Ok(ell) = covariance_ellipsoid(&mat3_from_na(&b.position_cov), style::COVARIANCE_SIGMAS)
+                else {
                     continue;
                 };
                 let mut colour = style::estimator_colour(i);
@@ -254,7 +255,7 @@ impl<W: Write + Seek> FrameSink for McapWriter<W> {
                     id: format!("cov/{}", e.name),
                     spheres: vec![SpherePrimitive {
                         pose: Some(Pose {
-                            position: Some(fg_vec3(&b.position_m)),
+                            position: Some(fg_vec3(&vec3_from_na(&b.position))),
                             orientation: Some(fg_quat(&ell.orientation_xyzw)),
                         }),
                         size: Some(fg_vec3(&ell.half_sizes_m.map(|h| 2.0 * h))),

@@ -10,7 +10,9 @@ use crate::frames::{
     CameraRangeFrame, FormationFrame, Frame, LaserScanFrame, LogEvent, LogLevel, MetricsFrame,
     MrlInputsFrame, MrlStepFrame, RobotEstimateFrame, SolvabilitySliceFrame, TruthFrame,
 };
-use crate::geometry::{covariance_ellipse_xy, covariance_ellipsoid, rotate, yaw_to_quaternion};
+use crate::geometry::{
+    covariance_ellipse_xy, covariance_ellipsoid, mat3_from_na, rotate, vec3_from_na, yaw_to_quaternion,
+};
 use crate::sink::FrameSink;
 use crate::style;
 
@@ -149,23 +151,24 @@ impl FrameSink for RerunWriter {
             if let Some(k) = self.header.estimators.iter().position(|n| *n == e.name) {
                 let base = k * PER_ESTIMATOR + BAND_OFFSET;
                 for axis in 0..3 {
-                    let three_sigma = 3.0 * belief.position_cov_m2[axis][axis].sqrt();
+                    let three_sigma = 3.0 * belief.position_cov[(axis, axis)].sqrt();
                     self.sample(base + axis, t, Some(three_sigma));
                     self.sample(base + 3 + axis, t, Some(-three_sigma));
                 }
             }
             if points && let Some(rows) = self.points.get_mut(i) {
-                rows.push(t, step, f32v(&belief.position_m));
+                rows.push(t, step, f32v(&vec3_from_na(&belief.position)));
             }
             if scene
-                && let Ok(ell) = covariance_ellipsoid(&belief.position_cov_m2, style::COVARIANCE_SIGMAS)
+                && let Ok(ell) =
+                    covariance_ellipsoid(&mat3_from_na(&belief.position_cov), style::COVARIANCE_SIGMAS)
                 && let Some(rows) = self.ellipsoids.get_mut(n + i)
             {
                 rows.push(
                     t,
                     step,
                     (
-                        f32v(&belief.position_m),
+                        f32v(&vec3_from_na(&belief.position)),
                         f32v(&ell.half_sizes_m),
                         quat(&ell.orientation_xyzw),
                     ),

@@ -6,8 +6,9 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-use localization::estimator::UpdateReport;
+use localization::estimator::{Estimate, UpdateReport};
 use localization::mrl::{FixFailures, UpdateOutcome};
+use recordings::geometry::{mat3_to_na, vec3_to_na};
 use recordings::prelude::*;
 
 /// A tiny deterministic generator (xorshift64*), so the tests need no RNG crate.
@@ -112,25 +113,25 @@ fn v3(n: &mut Noise, base: Vec3, sigma: f64) -> Vec3 {
     ]
 }
 
-fn belief(n: &mut Noise, p: Vec3) -> Belief {
-    Belief {
-        position_m: v3(n, p, 0.03),
-        velocity_mps: v3(n, [0.1, 0.0, 0.0], 0.01),
-        position_cov_m2: sym(n, 1e-3),
-        velocity_cov_m2ps2: sym(n, 2.5e-3),
+fn belief(n: &mut Noise, p: Vec3) -> Estimate {
+    Estimate {
+        position: vec3_to_na(&v3(n, p, 0.03)),
+        velocity: vec3_to_na(&v3(n, [0.1, 0.0, 0.0], 0.01)),
+        position_cov: mat3_to_na(&sym(n, 1e-3)),
+        velocity_cov: mat3_to_na(&sym(n, 2.5e-3)),
     }
 }
 
 /// The belief of an estimator tracking `p` with the AR(1) error `e` and the covariance
 /// shapes `shapes`, at time `t`.
-fn tracking_belief(n: &mut Noise, p: Vec3, v: Vec3, e: &mut Vec3, shapes: &(Mat3, Mat3), t: f64) -> Belief {
+fn tracking_belief(n: &mut Noise, p: Vec3, v: Vec3, e: &mut Vec3, shapes: &(Mat3, Mat3), t: f64) -> Estimate {
     let err = ar1(n, e, 0.03);
     let scale = 1.0 + 0.3 * (0.5 * t).sin();
-    Belief {
-        position_m: [p[0] + err[0], p[1] + err[1], p[2] + err[2]],
-        velocity_mps: v3(n, v, 0.01),
-        position_cov_m2: smooth_cov(n, &shapes.0, scale),
-        velocity_cov_m2ps2: smooth_cov(n, &shapes.1, 1.0),
+    Estimate {
+        position: vec3_to_na(&[p[0] + err[0], p[1] + err[1], p[2] + err[2]]),
+        velocity: vec3_to_na(&v3(n, v, 0.01)),
+        position_cov: mat3_to_na(&smooth_cov(n, &shapes.0, scale)),
+        velocity_cov: mat3_to_na(&smooth_cov(n, &shapes.1, 1.0)),
     }
 }
 
@@ -328,7 +329,7 @@ pub fn frames(seconds: f64) -> Vec<AnyFrame> {
                 };
                 EstimatorState {
                     name: name.to_string(),
-                    reset: (k == 0).then(|| belief(&mut n, uav)),
+                    reset: (k == 0).then(|| belief(&mut n, uav).into()),
                     predicted: k > 0,
                     measurement,
                     outcome,
@@ -359,7 +360,7 @@ pub fn frames(seconds: f64) -> Vec<AnyFrame> {
                 .map(|e| EstimatorMetrics {
                     name: e.name.clone(),
                     error_m: {
-                        let p = e.belief.expect("initialised").position_m;
+                        let p = e.belief.expect("initialised").position;
                         [p[0] - uav[0], p[1] - uav[1], p[2] - uav[2]]
                     },
                     nees: e.nees,

@@ -18,7 +18,7 @@ use super::{CliError, bad_input, failed};
 use crate::SimError;
 use crate::metrics::{MetricsConfig, RunInfo, SolvabilityCheck};
 use crate::mrl::{EstimatorKind, MrlConfig, MrlNode};
-use crate::record::{RecordedMetrics, RunSettings, beliefs_fnv1a, node_input, recorded_end_s};
+use crate::record::{RecordedMetrics, RunSettings, beliefs_fnv1a, recorded_end_s};
 use crate::rng::{ids, stream_seed};
 
 /// An estimator on the command line.
@@ -303,12 +303,11 @@ fn replay_steps(
     let mut first_difference_ns: Option<i64> = None;
     for frame in &recording.mrl_inputs {
         for input in &frame.inputs {
-            node.apply(&node_input(input))
-                .map_err(|error| ReplayError::Node {
-                    step: frame.step,
-                    t_ns: frame.t_ns,
-                    error: error.into(),
-                })?;
+            node.apply(input).map_err(|error| ReplayError::Node {
+                step: frame.step,
+                t_ns: frame.t_ns,
+                error: error.into(),
+            })?;
         }
         let u_t = nalgebra::Vector3::from(frame.u_t_mps);
         let out = node.step(frame.t_ns, u_t);

@@ -1,21 +1,19 @@
-//! The simulation's types to `recordings` frames and back: beliefs, step outputs, node inputs,
-//! the ground truth.
+//! The simulation's types to `recordings` frames and back: beliefs, step outputs, the ground
+//! truth.
 
 #[cfg(doc)]
 use localization::LocalizationError;
-use localization::estimator::{Estimate, InitialState, mahalanobis2};
+use localization::estimator::mahalanobis2;
 use localization::triad::Triad;
 use nalgebra::{Matrix3, Vector3};
 use recordings::{
-    self as rec, Belief, EstimatorState, FixInput, Mat3, MeasurementUsed, MrlInputRecord, MrlStepFrame,
-    Pose3, RangeInput, RecordingError, RunHeader, TriadChoice, TruthFrame,
+    self as rec, EstimatorState, FixInput, Mat3, MeasurementUsed, MrlStepFrame, Pose3, RangeInput,
+    RecordingError, RunHeader, TriadChoice, TruthFrame,
 };
 
 use crate::Simulation;
 use crate::metrics::Fnv1a;
-use crate::mrl::{
-    EstimatorKind, EstimatorOutput, FixOutput, MrlInput, MrlStepOutput, RangeUsed, TriadSource,
-};
+use crate::mrl::{EstimatorKind, EstimatorOutput, FixOutput, MrlStepOutput, RangeUsed, TriadSource};
 use robots::units::s_from_ns;
 
 pub(super) fn vec3(v: &Vector3<f64>) -> rec::Vec3 {
@@ -38,24 +36,6 @@ pub(super) fn na_mat3(m: &Mat3) -> Matrix3<f64> {
     Matrix3::new(
         m[0][0], m[0][1], m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2],
     )
-}
-
-pub(super) fn belief(e: &Estimate) -> Belief {
-    Belief {
-        position_m: vec3(&e.position),
-        velocity_mps: vec3(&e.velocity),
-        position_cov_m2: mat3(&e.position_cov),
-        velocity_cov_m2ps2: mat3(&e.velocity_cov),
-    }
-}
-
-pub(super) fn initial_belief(s: &InitialState) -> Belief {
-    Belief {
-        position_m: vec3(&s.position),
-        velocity_mps: vec3(&s.velocity),
-        position_cov_m2: mat3(&s.position_cov),
-        velocity_cov_m2ps2: mat3(&s.velocity_cov),
-    }
 }
 
 pub(super) fn estimator_kind(name: &str) -> Option<EstimatorKind> {
@@ -143,7 +123,6 @@ pub fn step_frame(
 ) -> MrlStepFrame {
     let id = |robot: usize| ids.get(robot.wrapping_sub(1)).copied().unwrap_or(robot as u32);
     let initialising = out.fix.is_some_and(|f| f.initialisation);
-    let reset = out.initial.as_ref().map(initial_belief);
     let estimators = header
         .estimators
         .iter()
@@ -156,11 +135,11 @@ pub fn step_frame(
             };
             EstimatorState {
                 name: name.clone(),
-                reset,
+                reset: out.initial,
                 predicted: out.initialised && !initialising,
                 measurement,
                 outcome: update.cloned(),
-                belief: e.estimate.as_ref().map(belief),
+                belief: e.estimate,
                 nees: e
                     .estimate
                     .as_ref()
@@ -237,16 +216,7 @@ pub fn step_output(frame: &MrlStepFrame, header: &RunHeader) -> Result<MrlStepOu
         }
         None => None,
     };
-    let initial = frame
-        .estimators
-        .iter()
-        .find_map(|e| e.reset)
-        .map(|b| InitialState {
-            position: na_vec3(&b.position_m),
-            velocity: na_vec3(&b.velocity_mps),
-            position_cov: na_mat3(&b.position_cov_m2),
-            velocity_cov: na_mat3(&b.velocity_cov_m2ps2),
-        });
+    let initial = frame.estimators.iter().find_map(|e| e.reset);
     let initialising = initial.is_some() && frame.estimators.iter().all(|e| !e.predicted);
     let estimators: Vec<EstimatorOutput> = frame
         .estimators
@@ -257,12 +227,7 @@ pub fn step_output(frame: &MrlStepFrame, header: &RunHeader) -> Result<MrlStepOu
             let update = e.outcome.clone();
             Ok(EstimatorOutput {
                 kind,
-                estimate: e.belief.map(|b| Estimate {
-                    position: na_vec3(&b.position_m),
-                    velocity: na_vec3(&b.velocity_mps),
-                    position_cov: na_mat3(&b.position_cov_m2),
-                    velocity_cov: na_mat3(&b.velocity_cov_m2ps2),
-                }),
+                estimate: e.belief,
                 fix_update: if e.measurement == MeasurementUsed::Fix {
                     update.clone()
                 } else {
@@ -339,63 +304,4 @@ pub fn step_output(frame: &MrlStepFrame, header: &RunHeader) -> Result<MrlStepOu
         estimators,
         active,
     })
-}
-
-/// The record of a robot pose or a camera range pushed to the node (robot indices as the node
-/// counts them); `None` for a step, which the inputs frame records as its own time. The inverse
-/// of [`node_input`].
-pub(super) fn input_record(input: &MrlInput) -> Option<MrlInputRecord> {
-    match *input {
-        MrlInput::RobotPose {
-            robot_index,
-            t_ns,
-            position,
-            covariance,
-        } => Some(MrlInputRecord::Pose {
-            robot_index: robot_index as u32,
-            t_ns,
-            station_m: vec3(&position),
-            station_cov_m2: mat3(&covariance),
-        }),
-        MrlInput::Range {
-            robot_index,
-            t_ns,
-            range_m,
-            sigma_m,
-        } => Some(MrlInputRecord::Range {
-            robot_index: robot_index as u32,
-            t_ns,
-            range_m,
-            sigma_m,
-        }),
-        MrlInput::Step { .. } => None,
-    }
-}
-
-/// The MRL input of a recorded input (robot indices as the node counts them).
-pub fn node_input(input: &MrlInputRecord) -> MrlInput {
-    match *input {
-        MrlInputRecord::Pose {
-            robot_index,
-            t_ns,
-            station_m,
-            station_cov_m2,
-        } => MrlInput::RobotPose {
-            robot_index: robot_index as usize,
-            t_ns,
-            position: na_vec3(&station_m),
-            covariance: na_mat3(&station_cov_m2),
-        },
-        MrlInputRecord::Range {
-            robot_index,
-            t_ns,
-            range_m,
-            sigma_m,
-        } => MrlInput::Range {
-            robot_index: robot_index as usize,
-            t_ns,
-            range_m,
-            sigma_m,
-        },
-    }
 }

@@ -1,10 +1,10 @@
 //! The way back from a recording: a run's metrics recomputed from its frames.
 
 use nalgebra::Vector2;
-use recordings::{MrlInputRecord, MrlInputsFrame, Recording, RecordingError, TruthFrame};
+use recordings::{MrlInputsFrame, Recording, RecordingError, TruthFrame};
 
 use crate::metrics::{MetricsConfig, RunInfo, RunMetrics, SolvabilityCheck, Summary};
-use crate::mrl::MrlStepOutput;
+use crate::mrl::{MrlInput, MrlStepOutput};
 use robots::units::s_from_ns;
 
 use super::*;
@@ -72,14 +72,14 @@ impl<'a> RecordedMetrics<'a> {
             })?;
         if let Some(inputs) = inputs {
             for input in &inputs.inputs {
-                if let MrlInputRecord::Pose {
+                if let MrlInput::RobotPose {
                     robot_index,
-                    station_m,
+                    position,
                     ..
                 } = input
-                    && let Some(slot) = self.last_pose.get_mut(*robot_index as usize)
+                    && let Some(slot) = self.last_pose.get_mut(*robot_index)
                 {
-                    *slot = Some([station_m[0], station_m[1]]);
+                    *slot = Some([position.x, position.y]);
                 }
             }
         }

@@ -225,19 +225,11 @@ impl FrameBuilder {
         truth: Option<&TruthFrame>,
     ) -> Result<(), RecordingError> {
         let t = out.t_ns;
-        let mut inputs = Vec::with_capacity(pending.len());
-        for input in pending {
-            inputs.push(input_record(input).ok_or_else(|| RecordingError::InvalidFrame {
-                frame: "MrlInputsFrame",
-                t_ns: input.t_ns(),
-                reason: "the MRL node stepped twice between two recorded steps".into(),
-            })?);
-        }
         self.sink.write_mrl_inputs(&MrlInputsFrame {
             t_ns: t,
             step: self.steps,
             u_t_mps: vec3(&out.u_t),
-            inputs,
+            inputs: pending.to_vec(),
             beliefs_fnv1a: beliefs_fnv1a(out),
             solvability,
         })?;

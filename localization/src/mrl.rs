@@ -682,8 +682,7 @@ impl MrlNode {
             .map(|i| self.output.range_of(i + 1).map_or(0.0, |r| r.age_s));
         FixOutput {
             triad,
-            position: fix.position,
-            covariance: fix.covariance,
+            fix: *fix,
             mean_range_age_s: (ages[0] + ages[1] + ages[2]) / 3.0,
             max_range_age_s: ages[0].max(ages[1]).max(ages[2]),
             initialisation,

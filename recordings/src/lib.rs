@@ -26,7 +26,7 @@ mod throttle;
 
 pub use error::RecordingError;
 pub use frames::{
-    CameraRangeFrame, EstimatorMetrics, EstimatorState, FixInput, FloorPatchInfo, FormationFrame, Frame,
+    CameraRangeFrame, EstimatorMetrics, EstimatorState, FloorPatchInfo, FormationFrame, Frame,
     LaserScanFrame, LogEvent, LogLevel, Mat3, MeasurementUsed, MetricsFrame, MrlInputsFrame, MrlStepFrame,
     Pose2, Pose3, RangeInput, RobotEstimateFrame, RobotInfo, RobotMetrics, RunHeader, SolvabilitySliceFrame,
     TriadChoice, TruthFrame, Vec3, WallInfo,

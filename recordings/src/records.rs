@@ -12,12 +12,13 @@ use localization::LocalizationError;
 use localization::estimator::{Estimate, InitialState, UpdateReport};
 use localization::metrics::SolvabilityVerdict;
 use localization::mrl::{FixFailures, MrlInput, UpdateOutcome};
+use localization::propagation::Fix;
 
 use crate::codec::schema_name;
 use crate::geometry::{mat3_from_na, mat3_to_na, vec3_to_na};
 
 use crate::frames::{
-    CameraRangeFrame, EstimatorMetrics, EstimatorState, FixInput, FloorPatchInfo, FormationFrame, Mat3,
+    CameraRangeFrame, EstimatorMetrics, EstimatorState, FloorPatchInfo, FormationFrame, Mat3,
     MeasurementUsed, MetricsFrame, MrlInputsFrame, MrlStepFrame, Pose2, Pose3, RangeInput,
     RobotEstimateFrame, RobotInfo, RobotMetrics, RunHeader, TriadChoice, TruthFrame, WallInfo,
 };
@@ -502,8 +503,8 @@ impl Record for MrlStepFrame {
             d.number = t.number;
         });
         fill_opt(&mut m.fix, self.fix.as_ref(), |x, d| {
-            set(&mut d.z_m, &x.z_m);
-            set_mat3(&mut d.q_t_m2, &x.q_t_m2);
+            set(&mut d.z_m, x.position.as_slice());
+            set_mat3(&mut d.q_t_m2, &mat3_from_na(&x.covariance));
         });
         fill_each(&mut m.ranges, &self.ranges, fill_range_input);
         // The record's counts are u32: a count beyond it is recorded as u32::MAX.
@@ -531,9 +532,9 @@ impl Record for MrlStepFrame {
         };
         let fix = match m.fix {
             None => None,
-            Some(x) => Some(FixInput {
-                z_m: arr(&x.z_m, "fix.z_m")?,
-                q_t_m2: mat3_from(&x.q_t_m2, "fix.q_t_m2")?,
+            Some(x) => Some(Fix {
+                position: vec3_to_na(&arr(&x.z_m, "fix.z_m")?),
+                covariance: mat3_to_na(&mat3_from(&x.q_t_m2, "fix.q_t_m2")?),
             }),
         };
         let f = m.fix_failures.unwrap_or_default();

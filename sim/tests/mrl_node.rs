@@ -225,8 +225,8 @@ fn run(sc: &Scenario, truth: &Truth, config: MrlConfig, keep: bool) -> RunResult
         res.step_ns_max = res.step_ns_max.max(elapsed);
         res.steps += 1;
         if let Some(fix) = out.fix.as_ref().filter(|f| !f.initialisation) {
-            res.fix_err_sq += (fix.position - truth_p).norm_squared();
-            res.fix_trace_q += fix.covariance.trace();
+            res.fix_err_sq += (fix.fix.position - truth_p).norm_squared();
+            res.fix_trace_q += fix.fix.covariance.trace();
             res.fixes += 1;
         }
         metrics.observe_step(out, truth_p);
@@ -874,7 +874,11 @@ fn first_step(n: usize, truth: &Vector3<f64>, seed: u64) -> (InitialState, Vecto
     let out = node.step(10_000_000, Vector3::zeros());
     let fix = out.fix.as_ref().expect("initialising fix");
     assert!(fix.initialisation);
-    (out.initial.expect("initial state"), fix.position, fix.covariance)
+    (
+        out.initial.expect("initial state"),
+        fix.fix.position,
+        fix.fix.covariance,
+    )
 }
 
 #[test]

@@ -4,6 +4,7 @@
 
 use crate::LocalizationError;
 use crate::estimator::{Estimate, InitialState, UpdateReport};
+use crate::propagation::Fix;
 use crate::triad::Triad;
 use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;
@@ -74,10 +75,8 @@ pub enum TriadSource {
 pub struct FixOutput {
     /// The triad that trilaterated.
     pub triad: Triad,
-    /// `z_t`, m.
-    pub position: Vector3<f64>,
-    /// `Q_t`, m².
-    pub covariance: Matrix3<f64>,
+    /// `z_t` and `Q_t` as trilateration gave them.
+    pub fix: Fix,
     /// Mean age of its three ranges at the step time, s.
     pub mean_range_age_s: f64,
     /// Age of its oldest range, s.

@@ -6,6 +6,7 @@ use crate::RecordingError;
 use localization::estimator::{Estimate, InitialState};
 use localization::metrics::SolvabilityVerdict;
 use localization::mrl::{FixFailures, MrlInput, UpdateOutcome};
+use localization::propagation::Fix;
 
 /// The triad `f_abc` chosen at an MRL step (Eq. 8.1, Table 9.1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -14,15 +15,6 @@ pub struct TriadChoice {
     pub robots: [u32; 3],
     /// The triad's number in Table 9.1 (1-based).
     pub number: u32,
-}
-
-/// A trilateration fix: the measurement `z_t` (Eq. 3.16) and its covariance `Q_t` (Eq. 6.1).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FixInput {
-    /// `z_t`, m.
-    pub z_m: Vec3,
-    /// `Q_t`, m².
-    pub q_t_m2: Mat3,
 }
 
 /// One camera range valid at an MRL step, as the range-level estimators take it
@@ -53,7 +45,7 @@ pub struct RangeInput {
 pub enum MeasurementUsed {
     /// No update this step (prediction only).
     None,
-    /// `update_fix(fix.z_m, fix.q_t_m2)`.
+    /// `update_fix(fix.position, fix.covariance)`.
     Fix,
     /// `update_ranges(ranges)`.
     Ranges,
@@ -105,8 +97,8 @@ pub struct MrlStepFrame {
     pub u_t_mps: Vec3,
     /// The chosen triad, if one was chosen.
     pub triad: Option<TriadChoice>,
-    /// The trilateration fix of the triad, if it was solvable.
-    pub fix: Option<FixInput>,
+    /// The trilateration fix of the triad (`z_t` and `Q_t`, Eq. 6.1), if it was solvable.
+    pub fix: Option<Fix>,
     /// Every camera range valid at this step, in the node's order (measurement time, then
     /// robot); the range-level estimators take the [`RangeInput::fresh`] ones, in this order.
     pub ranges: Vec<RangeInput>,
@@ -161,8 +153,8 @@ impl Frame for MrlStepFrame {
             }
         }
         if let Some(fix) = &self.fix {
-            c.all("fix.z_m", &fix.z_m)?;
-            c.m3("fix.q_t_m2", &fix.q_t_m2)?;
+            c.all("fix.z_m", fix.position.as_slice())?;
+            c.na_m3("fix.q_t_m2", &fix.covariance)?;
         }
         for (i, r) in self.ranges.iter().enumerate() {
             c.robot(header, r.robot_id)?;

@@ -8,6 +8,7 @@ use std::path::PathBuf;
 
 use localization::estimator::{Estimate, UpdateReport};
 use localization::mrl::{FixFailures, UpdateOutcome};
+use localization::propagation::Fix;
 use recordings::geometry::{mat3_to_na, vec3_to_na};
 use recordings::prelude::*;
 
@@ -281,9 +282,9 @@ pub fn frames(seconds: f64) -> Vec<AnyFrame> {
                 number: 1 + (k / 700) as u32 % 2,
             };
         }
-        let fix = (k % 37 != 5).then(|| FixInput {
-            z_m: v3(&mut n, uav, 0.05),
-            q_t_m2: smooth_cov(&mut n, &shapes[0].0, 2.5),
+        let fix = (k % 37 != 5).then(|| Fix {
+            position: vec3_to_na(&v3(&mut n, uav, 0.05)),
+            covariance: mat3_to_na(&smooth_cov(&mut n, &shapes[0].0, 2.5)),
         });
         let uav_velocity = [-0.3 * w.sin(), 0.3 * w.cos(), 0.0];
         let estimators: Vec<EstimatorState> = ESTIMATORS

@@ -1,42 +1,21 @@
-//! The simulation's types to `recordings` frames and back: beliefs, step outputs, the ground
-//! truth.
+//! The MRL node's step output to its `recordings` step record and back, the fingerprint of the
+//! estimators' beliefs, and the ground truth as a `recordings` frame.
 
 #[cfg(doc)]
 use localization::LocalizationError;
 use localization::estimator::mahalanobis2;
 use localization::triad::Triad;
 use nalgebra::{Matrix3, Vector3};
+use recordings::geometry::{mat3_from_na, mat3_to_na, vec3_from_na, vec3_to_na};
 use recordings::{
-    self as rec, EstimatorState, FixInput, Mat3, MeasurementUsed, MrlStepFrame, Pose3, RangeInput,
-    RecordingError, RunHeader, TriadChoice, TruthFrame,
+    self as rec, EstimatorState, MeasurementUsed, MrlStepFrame, Pose3, RangeInput, RecordingError, RunHeader,
+    TriadChoice, TruthFrame,
 };
 
 use crate::Simulation;
 use crate::metrics::Fnv1a;
 use crate::mrl::{EstimatorKind, EstimatorOutput, FixOutput, MrlStepOutput, RangeUsed, TriadSource};
 use robots::units::s_from_ns;
-
-pub(super) fn vec3(v: &Vector3<f64>) -> rec::Vec3 {
-    [v.x, v.y, v.z]
-}
-
-pub(super) fn mat3(m: &Matrix3<f64>) -> Mat3 {
-    [
-        [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
-        [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
-        [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
-    ]
-}
-
-pub(super) fn na_vec3(v: &rec::Vec3) -> Vector3<f64> {
-    Vector3::new(v[0], v[1], v[2])
-}
-
-pub(super) fn na_mat3(m: &Mat3) -> Matrix3<f64> {
-    Matrix3::new(
-        m[0][0], m[0][1], m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2],
-    )
-}
 
 pub(super) fn estimator_kind(name: &str) -> Option<EstimatorKind> {
     [EstimatorKind::Ekf, EstimatorKind::Pf, EstimatorKind::RangeEkf]
@@ -45,7 +24,7 @@ pub(super) fn estimator_kind(name: &str) -> Option<EstimatorKind> {
 }
 
 /// The fingerprint of every estimator's belief after a step, as documented on
-/// [`MrlInputsFrame::beliefs_fnv1a`]: FNV-1a (64 bit) over 64-bit words, for each estimator
+/// [`rec::MrlInputsFrame::beliefs_fnv1a`]: FNV-1a (64 bit) over 64-bit words, for each estimator
 /// the word 1 and the bits of position, velocity, position covariance and velocity covariance
 /// (row-major), or the word 0 without a belief.
 pub fn beliefs_fnv1a(out: &MrlStepOutput) -> u64 {
@@ -83,10 +62,10 @@ pub fn truth_frame(sim: &Simulation) -> TruthFrame {
             let c = q.world_from_body.coords;
             (
                 Pose3 {
-                    position_m: vec3(&q.position_m),
+                    position_m: vec3_from_na(&q.position_m),
                     orientation_xyzw: [c.x, c.y, c.z, c.w],
                 },
-                vec3(&q.velocity_mps),
+                vec3_from_na(&q.velocity_mps),
             )
         }
         None => (Pose3::IDENTITY, [0.0; 3]),
@@ -108,7 +87,7 @@ pub fn truth_frame(sim: &Simulation) -> TruthFrame {
             .quadrotor
             .as_ref()
             .filter(|_| truth.quadrotor.is_some())
-            .map(|q| vec3(&q.setpoint.position_m)),
+            .map(|q| vec3_from_na(&q.setpoint.position_m)),
     }
 }
 
@@ -153,22 +132,19 @@ pub fn step_frame(
         t_ns: out.t_ns,
         step,
         dt_s: out.dt_s,
-        u_t_mps: vec3(&out.u_t),
+        u_t_mps: vec3_from_na(&out.u_t),
         triad: out.triad.map(|t| TriadChoice {
             robots: t.robots.map(id),
             number: t.number as u32,
         }),
-        fix: out.fix.map(|f| FixInput {
-            z_m: vec3(&f.position),
-            q_t_m2: mat3(&f.covariance),
-        }),
+        fix: out.fix.map(|f| f.fix),
         ranges: out
             .ranges
             .iter()
             .map(|r| RangeInput {
                 robot_id: id(r.robot),
-                station_m: vec3(&r.station),
-                station_cov_m2: mat3(&r.station_cov),
+                station_m: vec3_from_na(&r.station),
+                station_cov_m2: mat3_from_na(&r.station_cov),
                 range_m: r.range_used_m,
                 range_var_m2: r.sigma_m * r.sigma_m,
                 fresh: r.fresh,
@@ -244,8 +220,7 @@ pub fn step_output(frame: &MrlStepFrame, header: &RunHeader) -> Result<MrlStepOu
     let fix = match (frame.fix, triad) {
         (Some(x), Some(triad)) => Some(FixOutput {
             triad,
-            position: na_vec3(&x.z_m),
-            covariance: na_mat3(&x.q_t_m2),
+            fix: x,
             mean_range_age_s: 0.0,
             max_range_age_s: 0.0,
             initialisation: initialising,
@@ -266,8 +241,8 @@ pub fn step_output(frame: &MrlStepFrame, header: &RunHeader) -> Result<MrlStepOu
                 sigma_m: r.range_var_m2.sqrt(),
                 range_used_m: r.range_m,
                 displacement_m: Vector3::zeros(),
-                station: na_vec3(&r.station_m),
-                station_cov: na_mat3(&r.station_cov_m2),
+                station: vec3_to_na(&r.station_m),
+                station_cov: mat3_to_na(&r.station_cov_m2),
                 fresh: r.fresh,
                 in_fix: false,
             })
@@ -286,7 +261,7 @@ pub fn step_output(frame: &MrlStepFrame, header: &RunHeader) -> Result<MrlStepOu
     Ok(MrlStepOutput {
         t_ns: frame.t_ns,
         dt_s: frame.dt_s,
-        u_t: na_vec3(&frame.u_t_mps),
+        u_t: vec3_to_na(&frame.u_t_mps),
         initialised: estimators.iter().any(|e| e.estimate.is_some()),
         initial,
         triad,

@@ -1,20 +1,19 @@
 //! The way back from a recording: a run's metrics recomputed from its frames.
 
 use nalgebra::Vector2;
+use recordings::geometry::vec3_to_na;
 use recordings::{MrlInputsFrame, Recording, RecordingError, TruthFrame};
 
 use crate::metrics::{MetricsConfig, RunInfo, RunMetrics, SolvabilityCheck, Summary};
 use crate::mrl::{MrlInput, MrlStepOutput};
 use robots::units::s_from_ns;
 
-use super::*;
-
 /// Recomputes a run's metrics from a recording, feeding [`RunMetrics`] exactly what the run fed
-/// it: per MRL step the step output (recorded, [`step_output`], or replayed) with the recorded
-/// true quadrotor position at the step's time, the quadrotor's distance from its recorded
-/// setpoint, and each robot's pose error from the station pose the robot last pushed to the
-/// node (its EKF pose at the step when the robot loop and the MRL run at the same rate, as in
-/// every shipped world) against the recorded truth.
+/// it: per MRL step the step output (recorded, [`step_output`](super::step_output), or
+/// replayed) with the recorded true quadrotor position at the step's time, the quadrotor's
+/// distance from its recorded setpoint, and each robot's pose error from the station pose the
+/// robot last pushed to the node (its EKF pose at the step when the robot loop and the MRL run
+/// at the same rate, as in every shipped world) against the recorded truth.
 pub struct RecordedMetrics<'a> {
     pub(super) truth: &'a [TruthFrame],
     pub(super) robot_ids: Vec<u32>,
@@ -83,7 +82,7 @@ impl<'a> RecordedMetrics<'a> {
                 }
             }
         }
-        let uav = na_vec3(&truth.uav.position_m);
+        let uav = vec3_to_na(&truth.uav.position_m);
         let mut check = self.metrics.observe_step_deferred(out, &uav);
         // The run's own result where this check has its inputs, bit for bit.
         let threshold = self.metrics.solvable_threshold();
@@ -94,7 +93,7 @@ impl<'a> RecordedMetrics<'a> {
             check = None;
         }
         if let Some(sp) = &truth.uav_setpoint_m {
-            self.metrics.observe_uav_path_error((uav - na_vec3(sp)).norm());
+            self.metrics.observe_uav_path_error((uav - vec3_to_na(sp)).norm());
         }
         let mut robot12 = [None, None];
         for ((id, pose), t) in self.robot_ids.iter().zip(&self.last_pose).zip(&truth.robots) {

@@ -7,6 +7,7 @@ use localization::propagation::{dop, sep_cholesky};
 use localization::solvability::{TriadUncertainty, solvability_exact};
 use localization::triad::Triad;
 use nalgebra::{Matrix3, Vector3};
+use recordings::geometry::{mat3_from_na, vec3_from_na, vec3_to_na};
 use recordings::{
     self as rec, CameraRangeFrame, EstimatorMetrics, FormationFrame, FrameSink, LaserScanFrame, LogEvent,
     LogLevel, MetricsFrame, MrlInputsFrame, RecordingError, RobotEstimateFrame, RobotMetrics, RunHeader,
@@ -128,7 +129,7 @@ impl FrameBuilder {
                     y_m: p.y,
                     yaw_rad: p.z,
                 },
-                covariance: mat3(&robot.covariance),
+                covariance: mat3_from_na(&robot.covariance),
             })?;
         }
         if !snap.robots.is_empty()
@@ -142,7 +143,7 @@ impl FrameBuilder {
                 t_ns: snap.t_ns,
                 center_m: [status.center.x, status.center.y],
                 heading_rad: status.psi_c_rad,
-                u_c: vec3(&status.u_c),
+                u_c: vec3_from_na(&status.u_c),
                 solvability: Some(status.solvability).filter(|v| v.is_finite()),
             })?;
         }
@@ -172,7 +173,7 @@ impl FrameBuilder {
                     range_m,
                     range_var_m2: sigma_m * sigma_m,
                     station_m: [cam.station_xy_m[0], cam.station_xy_m[1], self.camera_height_m],
-                    station_cov_m2: mat3(&cam.station_cov),
+                    station_cov_m2: mat3_from_na(&cam.station_cov),
                 })?;
                 CameraState::Ranging
             }
@@ -228,17 +229,17 @@ impl FrameBuilder {
         self.sink.write_mrl_inputs(&MrlInputsFrame {
             t_ns: t,
             step: self.steps,
-            u_t_mps: vec3(&out.u_t),
+            u_t_mps: vec3_from_na(&out.u_t),
             inputs: pending.to_vec(),
             beliefs_fnv1a: beliefs_fnv1a(out),
             solvability,
         })?;
-        let truth_p = truth.map(|f| na_vec3(&f.uav.position_m));
+        let truth_p = truth.map(|f| vec3_to_na(&f.uav.position_m));
         let frame = step_frame(out, self.steps, &self.header, &self.ids, truth_p.as_ref());
         self.sink.write_mrl_step(&frame)?;
         self.steps += 1;
         if let Some(fix) = &out.fix {
-            self.last_q_t = Some(fix.covariance);
+            self.last_q_t = Some(fix.fix.covariance);
         }
         self.step_events(out, truth_p.as_ref())
     }
@@ -342,7 +343,7 @@ impl FrameBuilder {
         truth: &TruthFrame,
         robots: &[RobotSnapshot],
     ) -> MetricsFrame {
-        let truth_p = na_vec3(&truth.uav.position_m);
+        let truth_p = vec3_to_na(&truth.uav.position_m);
         let estimators = out
             .estimators
             .iter()
@@ -360,7 +361,7 @@ impl FrameBuilder {
                     .filter(|v| v.is_finite());
                 Some(EstimatorMetrics {
                     name: e.kind.name().to_string(),
-                    error_m: vec3(&err),
+                    error_m: vec3_from_na(&err),
                     nees: mahalanobis2(&err, &est.position_cov)
                         .ok()
                         .filter(|v| v.is_finite()),

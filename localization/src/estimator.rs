@@ -334,20 +334,11 @@ impl RangeMeasurement {
     }
 }
 
-/// The initial belief of an estimator.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct InitialState {
-    /// Initial position, m.
-    pub position: Vector3<f64>,
-    /// Initial velocity, m/s.
-    pub velocity: Vector3<f64>,
-    /// Initial position covariance, m².
-    pub position_cov: Matrix3<f64>,
-    /// Initial velocity covariance, (m/s)².
-    pub velocity_cov: Matrix3<f64>,
-}
+/// The belief an estimator starts from: the same four values as the [`Estimate`] it reports,
+/// so a reported belief restarts a filter as it is.
+pub type InitialState = Estimate;
 
-impl InitialState {
+impl Estimate {
     /// Starts at a first fix `z` with its covariance `q_t`, at rest with the
     /// process model's velocity covariance (what the thesis' filters start from:
     /// the first trilateration).
@@ -411,7 +402,7 @@ impl InitialState {
     }
 }
 
-/// What an estimator believes after a step.
+/// What an estimator believes after a step (and, as [`InitialState`], what it starts from).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Estimate {
     /// Estimated position `p_u` (the MRL output `x_t`, Table 5.1), m.
@@ -422,30 +413,6 @@ pub struct Estimate {
     pub position_cov: Matrix3<f64>,
     /// Covariance of the velocity, (m/s)².
     pub velocity_cov: Matrix3<f64>,
-}
-
-impl From<InitialState> for Estimate {
-    /// The belief an estimator starts from, as the belief it reports.
-    fn from(s: InitialState) -> Self {
-        Self {
-            position: s.position,
-            velocity: s.velocity,
-            position_cov: s.position_cov,
-            velocity_cov: s.velocity_cov,
-        }
-    }
-}
-
-impl From<Estimate> for InitialState {
-    /// A reported belief as the state to restart from.
-    fn from(e: Estimate) -> Self {
-        Self {
-            position: e.position,
-            velocity: e.velocity,
-            position_cov: e.position_cov,
-            velocity_cov: e.velocity_cov,
-        }
-    }
 }
 
 /// What one measurement update did.

@@ -9,7 +9,7 @@
 use prost::Message;
 
 use localization::LocalizationError;
-use localization::estimator::{Estimate, InitialState, UpdateReport};
+use localization::estimator::{Estimate, UpdateReport};
 use localization::metrics::SolvabilityVerdict;
 use localization::mrl::{FixFailures, MrlInput, UpdateOutcome};
 use localization::propagation::Fix;
@@ -454,7 +454,7 @@ fn outcome_from(o: proto::estimator_state::Outcome) -> UpdateOutcome {
 
 fn fill_estimator_state(e: &EstimatorState, m: &mut proto::EstimatorState) {
     set_str(&mut m.name, &e.name);
-    fill_opt(&mut m.reset, e.reset.map(Estimate::from).as_ref(), fill_belief);
+    fill_opt(&mut m.reset, e.reset.as_ref(), fill_belief);
     m.predicted = e.predicted;
     m.measurement = match e.measurement {
         MeasurementUsed::None => proto::MeasurementUsed::None,
@@ -474,11 +474,7 @@ fn estimator_state_from(e: proto::EstimatorState) -> Result<EstimatorState, Stri
         Err(_) => return Err(format!("measurement {} is not a MeasurementUsed", e.measurement)),
     };
     Ok(EstimatorState {
-        reset: (e
-            .reset
-            .as_ref()
-            .map(|b| belief_from(b, "reset").map(InitialState::from)))
-        .transpose()?,
+        reset: (e.reset.as_ref().map(|b| belief_from(b, "reset"))).transpose()?,
         predicted: e.predicted,
         measurement,
         outcome: e.outcome.map(outcome_from),
@@ -832,7 +828,7 @@ mod tests {
             },
             estimators: vec![EstimatorState {
                 name: if reset { "ekf".into() } else { "pf".into() },
-                reset: reset.then(|| belief(0.5).into()),
+                reset: reset.then(|| belief(0.5)),
                 predicted: !reset,
                 measurement: MeasurementUsed::Ranges,
                 outcome,

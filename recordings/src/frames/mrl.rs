@@ -179,7 +179,7 @@ impl Frame for MrlStepFrame {
             )));
         }
         for e in &self.estimators {
-            if let Some(reset) = e.reset.map(Estimate::from).filter(|b| !finite_belief(b)) {
+            if let Some(reset) = e.reset.filter(|b| !finite_belief(b)) {
                 c.belief(&format!("{}.reset", e.name), &reset)?;
             }
             if let Some(belief) = e.belief.as_ref().filter(|b| !finite_belief(b)) {

@@ -330,7 +330,7 @@ pub fn frames(seconds: f64) -> Vec<AnyFrame> {
                 };
                 EstimatorState {
                     name: name.to_string(),
-                    reset: (k == 0).then(|| belief(&mut n, uav).into()),
+                    reset: (k == 0).then(|| belief(&mut n, uav)),
                     predicted: k > 0,
                     measurement,
                     outcome,

@@ -34,10 +34,10 @@ const SIGMA_STATION_M: f64 = 0.01;
 ///
 /// Measured with 1000 seeds from bases 0 / 1000 / 2000 (hover; the circle is within 0.02):
 /// mean final NEES of the EKF 3.026 / 3.072 / 2.902, of the particle filter 3.090 / 3.140 /
-/// 2.972, of the range EKF 3.252 / 2.935 / 2.954. With 200 seeds from a base chosen so that the
-/// 95 % bands held (session 7 and before), bases 0-40000 gave 2.81-3.11 (EKF) and 2.82-3.55
-/// (range EKF): a 95 % band over six tests fails one of them for about one base in four even
-/// for consistent filters, so the tests now use 1000 seeds from 0 and [`BAND_CONFIDENCE`].
+/// 2.972, of the range EKF 3.252 / 2.935 / 2.954. With 200 seeds, bases 0-40000 give
+/// 2.81-3.11 (EKF) and 2.82-3.55 (range EKF): a 95 % band over six tests fails one of them for
+/// about one base in four even for consistent filters, hence 1000 seeds from 0 and
+/// [`BAND_CONFIDENCE`].
 const SEEDS: u64 = 1000;
 
 /// Two-sided confidence of the NEES and NIS bands.

@@ -1,8 +1,8 @@
 //! Reading a recorded MRL step back (`sim::record::step_output`, what `mrl report` feeds the
 //! metrics) returns what was recorded or a typed error, never an invented value: a failed
-//! update comes back with its recorded message (it used to become `InvalidParameter` with
-//! value NaN), an unknown estimator name is an error (it used to become the EKF), and so is a
-//! robot id the header does not list (it used to fall back to the id).
+//! update comes back with its recorded message (not an `InvalidParameter` with value NaN), an
+//! unknown estimator name is an error (not the EKF), and so is a robot id the header does not
+//! list (no fallback to the id).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use localization::LocalizationError;

@@ -272,9 +272,9 @@ fn an_exact_lrf_is_refused_where_a_scan_matcher_runs() {
 
 #[test]
 fn the_scan_matcher_takes_the_lrfs_own_shortest_range() {
-    // The matcher used to keep its own 0.02 m shortest range whatever the LRF said, so `mrl
-    // run` refused this LRF ("invalid parameter `min_range_m`: must be in [0, max_range_m), got
-    // 0.02") where a robot fused it; it now gets the LRF's min_range_m.
+    // A matcher that kept its own 0.02 m shortest range whatever the LRF said would make `mrl
+    // run` refuse this LRF ("invalid parameter `min_range_m`: must be in [0, max_range_m), got
+    // 0.02") where a robot fuses it: it takes the LRF's min_range_m.
     let lrf = "\n[sensors.lrf]\nmin_range_m = 0.01\nmax_range_m = 0.015\n";
     accepted(&format!("{BASE}{WALL}{lrf}"));
     accepted(&format!("{BASE}{lrf}"));

@@ -18,6 +18,7 @@ use crate::check;
 use crate::units::wrap_angle;
 use nalgebra::{Matrix3, Vector2, Vector3};
 use segment_grid::SegmentGrid;
+use std::f64::consts::PI;
 use std::fmt;
 
 #[cfg(test)]
@@ -363,43 +364,79 @@ struct PreparedSegment {
 }
 
 impl PreparedSegment {
-    /// Squared distance, residual and residual gradient of `q` \[m, world frame\] if it is nearer
-    /// than `sqrt(best_sq)`: the residual is signed along `normal` between the ends, and the
-    /// distance to the nearer end beyond them.
+    /// Squared distance, residual, residual gradient and, beyond the ends, the nearer end point of
+    /// `q` \[m, world frame\] if it is nearer than `sqrt(best_sq)`: the residual is signed along
+    /// `normal` between the ends, and the distance to the nearer end beyond them.
     #[inline(always)]
-    fn closer_than(&self, q: &Vector2<f64>, best_sq: f64) -> Option<(f64, f64, Vector2<f64>)> {
+    fn closer_than(&self, q: &Vector2<f64>, best_sq: f64) -> Option<(f64, Contact)> {
         let aq = q - self.start;
         let line = self.normal.dot(&aq);
         if line * line >= best_sq {
             return None;
         }
         let along = self.dir.dot(&aq);
-        let (d_sq, residual, u) = if along < 0.0 {
+        let (d_sq, residual, u, end) = if along < 0.0 {
             let d_sq = aq.norm_squared();
-            (d_sq, d_sq.sqrt(), aq)
+            (d_sq, d_sq.sqrt(), aq, Some(self.start))
         } else if along > self.length {
             let e = q - self.end;
             let d_sq = e.norm_squared();
-            (d_sq, d_sq.sqrt(), e)
+            (d_sq, d_sq.sqrt(), e, Some(self.end))
         } else {
-            (line * line, line, self.normal)
+            (line * line, line, self.normal, None)
         };
         if d_sq < best_sq {
             // For an end point the gradient of the distance is the unit vector from it.
-            let u = if along < 0.0 || along > self.length {
-                if residual > 1e-12 {
-                    u / residual
-                } else {
-                    self.normal
-                }
-            } else {
-                u
+            let gradient = match end {
+                Some(_) => end_gradient(&u, residual, &self.normal),
+                None => u,
             };
-            Some((d_sq, residual, u))
+            Some((
+                d_sq,
+                Contact {
+                    residual,
+                    gradient,
+                    end,
+                },
+            ))
         } else {
             None
         }
     }
+}
+
+impl PreparedSegment {
+    /// The squared distance of `q` \[m, world frame\] from this segment's line: a lower bound of
+    /// its squared distance from the segment.
+    #[inline(always)]
+    fn line_distance_sq(&self, q: &Vector2<f64>) -> f64 {
+        let line = self.normal.dot(&(q - self.start));
+        line * line
+    }
+}
+
+/// The unit gradient of the distance `distance = |offset|` from a segment's end point; the
+/// segment's `normal` where the point sits on the end.
+#[inline(always)]
+fn end_gradient(offset: &Vector2<f64>, distance: f64, normal: &Vector2<f64>) -> Vector2<f64> {
+    if distance > 1e-12 {
+        offset / distance
+    } else {
+        *normal
+    }
+}
+
+/// Where a point meets the segment it is associated with.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Contact {
+    /// Point-to-segment residual \[m\]: signed along the normal between the ends, the distance to
+    /// the nearer end beyond them.
+    residual: f64,
+    /// Unit gradient of the residual with respect to the world point.
+    gradient: Vector2<f64>,
+    /// The nearer end point \[m, world frame\] when the point lies beyond the ends, `None` between
+    /// them.
+    end: Option<Vector2<f64>>,
 }
 
 /// Per-scan constants of one segment for the see-through test from one sensor position.
@@ -433,6 +470,44 @@ impl RayConstants {
         let past_end = un.abs() >= 2.0 * denom.abs();
         !(parallel | behind | beyond_limit | before_start | past_end)
     }
+
+    /// The beam angles \[rad, sensor frame\] whose rays can cross this segment, as `(low, high)`
+    /// (`low <= high`, to be taken modulo `2 pi`), for a sensor turned by `frame_rad` in the world;
+    /// `None` when every beam can (the segment passes near the sensor, or the map is too large
+    /// for the angles' rounding to stay below the pad).
+    ///
+    /// A ray crosses the segment only if its direction lies in the angle the segment subtends at
+    /// the sensor. Directions and angles are rounded by far less than [`Self::ANGLE_PAD_RAD`]
+    /// while the ends lie at least [`Self::NEAR_M`] from the sensor, coordinates stay below
+    /// [`Self::FAR_M`] and the ray is at least [`Self::NEAR_M`] long.
+    fn beam_window(&self, frame_rad: f64) -> Option<(f64, f64)> {
+        let a = self.ao;
+        let b = self.ao + self.e;
+        let scale = a.abs().max().max(b.abs().max());
+        let within_reach = scale < Self::FAR_M;
+        if a.norm() < Self::NEAR_M || b.norm() < Self::NEAR_M || !within_reach {
+            return None;
+        }
+        let width = (a.x * b.y - a.y * b.x).atan2(a.dot(&b));
+        if width.abs() > PI - 1e-3 {
+            return None;
+        }
+        let first = a.y.atan2(a.x) - frame_rad;
+        let (low, high) = if width >= 0.0 {
+            (first, first + width)
+        } else {
+            (first + width, first)
+        };
+        Some((low - Self::ANGLE_PAD_RAD, high + Self::ANGLE_PAD_RAD))
+    }
+
+    /// Padding of [`Self::beam_window`] \[rad\]: far above the angles' rounding, far below a beam step.
+    const ANGLE_PAD_RAD: f64 = 1e-6;
+    /// Shortest distance from the sensor of a segment end and length of a ray that
+    /// [`Self::beam_window`] screens by angle \[m\].
+    const NEAR_M: f64 = 1e-3;
+    /// Largest coordinate (relative to the sensor) that [`Self::beam_window`] screens by angle \[m\].
+    const FAR_M: f64 = 1e4;
 }
 
 /// Sums of one association pass.
@@ -450,7 +525,7 @@ struct Normal {
     /// `sum w^2 c^2 J^T J`, `c` the cosine of the beam's incidence on its wall: with the range
     /// noise `sigma0` along the beam, `sigma0^2 c^2` is the variance of the point-to-wall
     /// residual, so `sigma0^2` times this is the noise in the Gauss-Newton gradient.
-    /// Only filled by [`ScanMatcher::accumulate`] with `noise`.
+    /// Only filled by [`ScanMatcher::associate`] with `noise`.
     noise: Matrix3<f64>,
     /// `sum w c^2` (with `noise`): the residuals' expected `sum w r^2`, over `sigma0^2`.
     sum_w_c2: f64,
@@ -471,8 +546,69 @@ impl Normal {
     }
 }
 
-/// Scan-to-map matcher for one robot's LRF: the prepared walls plus a reusable point buffer, so
-/// [`ScanMatcher::match_scan`] does not allocate once the buffer has grown to the scan size.
+/// Huber-weighted moments, in the robot frame, of the points associated with one segment between
+/// its ends: `sum w`, `sum w p`, `sum w p p^T`. They do not depend on the pose, so the normal
+/// equations of these points follow from them at any pose (see [`ScanMatcher::normal_at`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Moments {
+    w: f64,
+    wx: f64,
+    wy: f64,
+    wxx: f64,
+    wxy: f64,
+    wyy: f64,
+}
+
+impl Moments {
+    /// Adds the point `p` \[m, robot frame\] with weight `w`.
+    #[inline(always)]
+    fn add(&mut self, w: f64, p: &Vector2<f64>) {
+        let (wx, wy) = (w * p.x, w * p.y);
+        self.w += w;
+        self.wx += wx;
+        self.wy += wy;
+        self.wxx += wx * p.x;
+        self.wxy += wx * p.y;
+        self.wyy += wy * p.y;
+    }
+
+    /// `sum w (a . p) (b . p)`.
+    #[inline(always)]
+    fn quadratic(&self, a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
+        a.x * b.x * self.wxx + (a.x * b.y + a.y * b.x) * self.wxy + a.y * b.y * self.wyy
+    }
+
+    /// `sum w (a . p)`.
+    #[inline(always)]
+    fn linear(&self, a: &Vector2<f64>) -> f64 {
+        a.x * self.wx + a.y * self.wy
+    }
+}
+
+/// A point associated with a segment's end, whose residual (the distance to the end) stays a
+/// per-point term of the normal equations.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct EndContact {
+    /// The point \[m, robot frame\].
+    point: Vector2<f64>,
+    /// The end point \[m, world frame\].
+    end: Vector2<f64>,
+    /// The segment's normal, the gradient where the point sits on the end.
+    normal: Vector2<f64>,
+    /// Huber weight.
+    w: f64,
+}
+
+/// The association of one pass with its Huber weights, held fixed while Gauss-Newton iterates on
+/// it: per segment the [`Moments`] of its points between the ends, and the points beyond an end.
+#[derive(Debug, Clone, Default, PartialEq)]
+struct Association {
+    moments: Vec<Moments>,
+    ends: Vec<EndContact>,
+}
+
+/// Scan-to-map matcher for one robot's LRF: the prepared walls plus reusable buffers, so
+/// [`ScanMatcher::match_scan`] does not allocate once the buffers have grown to the scan size.
 #[derive(Debug, Clone)]
 pub struct ScanMatcher {
     config: ScanMatchConfig,
@@ -481,16 +617,37 @@ pub struct ScanMatcher {
     grid: SegmentGrid,
     /// Scratch: valid beam end points in the robot frame.
     points_in_robot: Vec<Vector2<f64>>,
+    /// Scratch: the beam angle \[rad, sensor frame\] of each point in `points_in_robot`.
+    point_beam_rad: Vec<f64>,
+    /// `point_beam_rad` ascends (the scan's angle increment is positive).
+    beams_ascending: bool,
     /// Sensor position in the robot frame of the scan in `points_in_robot`.
     sensor_xy_in_robot: Vector2<f64>,
+    /// Sensor yaw in the robot frame of the scan in `points_in_robot` \[rad\].
+    sensor_yaw_in_robot: f64,
     /// `(first_angle_rad + k * angle_increment_rad).sin_cos()` for beam `k`, for the scan geometry
     /// `beam_trig_key` (the two angles' bits): scans of one scanner share it.
     beam_trig: Vec<(f64, f64)>,
     beam_trig_key: Option<(u64, u64)>,
+    /// Scratch: the association Gauss-Newton iterates on.
+    association: Association,
+    /// Farthest point of the scan from the robot origin \[m\].
+    farthest_m: f64,
+    /// The pose [`Self::segment_of_point`] and [`Self::margin_of_point`] refer to; `None` before
+    /// the first association of a scan.
+    records_pose: Option<Vector3<f64>>,
+    /// Scratch: the segment each point went to when last searched, [`NO_SEGMENT`] for an outlier.
+    segment_of_point: Vec<u32>,
+    /// Scratch: for each point, how much nearer than any other segment its segment was when last
+    /// searched, less twice its displacement from `records_pose` then \[m\]; for an outlier, the
+    /// gate then, less that displacement.
+    margin_of_point: Vec<f64>,
     /// Scratch: [`RayConstants`] of the segments the see-through test can count.
     ray_constants: Vec<RayConstants>,
     /// Scratch: each return's ray from the sensor in the world frame, for the see-through test.
     rays: Vec<Vector2<f64>>,
+    /// Scratch: whether each return's ray is blocked, for the see-through test.
+    blocked: Vec<bool>,
     /// Tests only: run the kept brute-force passes (`reference.rs`) instead.
     #[cfg(test)]
     reference: bool,
@@ -533,11 +690,20 @@ impl ScanMatcher {
             segments,
             grid,
             points_in_robot: Vec::new(),
+            point_beam_rad: Vec::new(),
+            beams_ascending: false,
             sensor_xy_in_robot: Vector2::zeros(),
+            sensor_yaw_in_robot: 0.0,
             beam_trig: Vec::new(),
             beam_trig_key: None,
+            association: Association::default(),
+            farthest_m: 0.0,
+            records_pose: None,
+            segment_of_point: Vec::new(),
+            margin_of_point: Vec::new(),
             ray_constants: Vec::new(),
             rays: Vec::new(),
+            blocked: Vec::new(),
             #[cfg(test)]
             reference: false,
         })
@@ -599,6 +765,17 @@ impl ScanMatcher {
     }
 
     /// The match with the association gate starting at `initial_gate`.
+    ///
+    /// Gauss-Newton on the Huber-weighted point-to-segment residuals with the seed prior, the gate
+    /// shrinking by `gate_shrink` per iteration down to `final_gate_m`. An iteration solves the
+    /// normal equations of the current association at the current pose ([`Self::normal_at`],
+    /// O(segments)). The points are associated afresh, with their Huber weights
+    /// ([`Self::associate`], O(points)), when the gate reaches its final value, after every
+    /// iteration at the final gate, and whenever any point may have moved by more than
+    /// [`REASSOCIATE_GATE_FRACTION`] of the gate since the last association; in between, the
+    /// association and weights stay as they were. The match has converged when the step from a
+    /// fresh association at the final gate is below the tolerances; inliers, RMS and covariance
+    /// are those of that association, at the pose before that last step.
     fn match_from_gate(
         &mut self,
         scan: &LrfScan<'_>,
@@ -614,7 +791,7 @@ impl ScanMatcher {
             return Err(reject(ScanRejection::NonFiniteInput));
         }
         self.collect_points(scan);
-        // A copy, as the see-through count below borrows the matcher's scratch mutably.
+        // A copy, as the passes below borrow the matcher's scratch mutably.
         let cfg = &self.config.clone();
         let valid = self.points_in_robot.len();
         if valid < cfg.min_inliers {
@@ -633,18 +810,27 @@ impl ScanMatcher {
         let seed = Vector3::new(seed.x, seed.y, wrap_angle(seed.z));
         let mut pose = seed;
         let mut gate = initial_gate;
+        let mut at_final_gate = gate <= cfg.final_gate_m;
+        let mut sums = self.associate(&pose, gate, at_final_gate);
+        let mut associated_at = pose;
+        // `sums` were taken at `pose`.
+        let mut fresh = true;
         let mut converged = false;
         let mut iterations = 0;
         while iterations < cfg.max_iterations {
             iterations += 1;
-            let sums = self.accumulate(&pose, gate, false);
             if sums.inliers < 3 {
                 break;
             }
+            let (h, g) = if fresh {
+                (sums.h, sums.g)
+            } else {
+                self.normal_at(&pose)
+            };
             let mut diff = pose - seed;
             diff.z = wrap_angle(diff.z);
-            let lhs = sums.h / sigma0_sq + prior_info;
-            let rhs = -(sums.g / sigma0_sq + prior_info * diff);
+            let lhs = h / sigma0_sq + prior_info;
+            let rhs = -(g / sigma0_sq + prior_info * diff);
             let Some(chol) = lhs.cholesky() else {
                 break;
             };
@@ -658,15 +844,27 @@ impl ScanMatcher {
             step.z = step.z.clamp(-cfg.max_step_rad, cfg.max_step_rad);
             pose += step;
             pose.z = wrap_angle(pose.z);
-            let at_final_gate = gate <= cfg.final_gate_m;
-            if at_final_gate && step.xy().norm() < cfg.tolerance_m && step.z.abs() < cfg.tolerance_rad {
+            if fresh
+                && at_final_gate
+                && step.xy().norm() < cfg.tolerance_m
+                && step.z.abs() < cfg.tolerance_rad
+            {
                 converged = true;
                 break;
             }
             gate = (gate * cfg.gate_shrink).max(cfg.final_gate_m);
+            fresh = gate <= cfg.final_gate_m
+                || self.displacement_bound_m(&associated_at, &pose) > REASSOCIATE_GATE_FRACTION * gate;
+            if fresh {
+                at_final_gate = gate <= cfg.final_gate_m;
+                sums = self.associate(&pose, gate, at_final_gate);
+                associated_at = pose;
+            }
         }
 
-        let sums = self.accumulate(&pose, cfg.final_gate_m, true);
+        if !converged {
+            sums = self.associate(&pose, cfg.final_gate_m, true);
+        }
         let required = cfg
             .min_inliers
             .max((cfg.min_inlier_fraction * valid as f64).ceil() as usize);
@@ -711,7 +909,8 @@ impl ScanMatcher {
         })
     }
 
-    /// Fills the scratch buffer with the valid beam end points in the robot frame.
+    /// Fills the scratch buffers with the valid beam end points in the robot frame and their beam
+    /// angles.
     fn collect_points(&mut self, scan: &LrfScan<'_>) {
         #[cfg(test)]
         if self.reference {
@@ -730,23 +929,32 @@ impl ScanMatcher {
         let sensor_trig = scan.sensor_in_robot.z.sin_cos();
         let sensor_xy = scan.sensor_in_robot.xy();
         self.sensor_xy_in_robot = sensor_xy;
+        self.sensor_yaw_in_robot = scan.sensor_in_robot.z;
+        self.beams_ascending = scan.angle_increment_rad > 0.0;
+        self.records_pose = None;
         self.points_in_robot.clear();
-        for (range, &beam_trig) in scan.ranges_m.iter().zip(&self.beam_trig) {
+        self.point_beam_rad.clear();
+        for (k, (range, &beam_trig)) in scan.ranges_m.iter().zip(&self.beam_trig).enumerate() {
             let Some(r) = self.config.usable_range(*range) else {
                 continue;
             };
             self.points_in_robot
                 .push(return_in_robot(sensor_xy, sensor_trig, r, beam_trig));
+            self.point_beam_rad
+                .push(scan.first_angle_rad + k as f64 * scan.angle_increment_rad);
         }
+        self.farthest_m = farthest_m(&self.points_in_robot);
     }
 
     /// Number of returns whose beam, cast from the sensor at `pose`, crosses a wall more than `margin`
     /// before reaching the return.
     ///
     /// Segments whose line lies farther from the sensor than any ray reaches are dropped for the
-    /// whole scan, the rest screened per ray without division ([`RayConstants::may_hit`]); only
-    /// the few that pass go through [`Segment::ray_hit`]. Each step only drops segments that
-    /// `ray_hit` would not count, so the count is that of testing them all.
+    /// whole scan; each other segment is tried only on the rays whose beam angle lies in the angle
+    /// it subtends at the sensor ([`RayConstants::beam_window`], a binary search in the
+    /// ascending beam angles), screened without division ([`RayConstants::may_hit`]) before
+    /// [`Segment::ray_hit`]. Each step only drops pairs that `ray_hit` would not count, so the
+    /// count is that of testing them all.
     fn count_see_through(&mut self, pose: &Vector3<f64>, margin: f64) -> usize {
         #[cfg(test)]
         if self.reference {
@@ -756,9 +964,11 @@ impl ScanMatcher {
         let origin = pose.xy() + rotate(trig, &self.sensor_xy_in_robot);
         self.rays.clear();
         let mut reach: f64 = 0.0;
+        let mut shortest_sq = f64::INFINITY;
         for p in &self.points_in_robot {
             let ray = pose.xy() + rotate(trig, p) - origin;
             reach = reach.max(ray.x.abs()).max(ray.y.abs());
+            shortest_sq = shortest_sq.min(ray.norm_squared());
             self.rays.push(ray);
         }
         self.ray_constants.clear();
@@ -774,88 +984,210 @@ impl ScanMatcher {
             }
             self.ray_constants.push(RayConstants { index, e, ao, tn });
         }
-        let mut count = 0;
-        for ray in &self.rays {
-            let Some(limit) = see_through_limit(ray, margin) else {
+        let Self {
+            segments,
+            rays,
+            blocked,
+            ray_constants,
+            point_beam_rad,
+            ..
+        } = self;
+        blocked.clear();
+        blocked.resize(rays.len(), false);
+        let frame_rad = pose.z + self.sensor_yaw_in_robot;
+        let screen_by_angle = self.beams_ascending;
+        for c in ray_constants.iter() {
+            let Some(s) = segments.get(c.index) else {
                 continue;
             };
-            let blocked = self.ray_constants.iter().any(|c| {
-                c.may_hit(ray, limit)
-                    && self.segments.get(c.index).is_some_and(|s| {
-                        Segment::new(s.start, s.end)
-                            .ray_hit(&origin, ray)
-                            .is_some_and(|t| t < limit)
-                    })
-            });
-            count += usize::from(blocked);
+            let segment = Segment::new(s.start, s.end);
+            let mut test = |range: std::ops::Range<usize>| {
+                let (Some(rays), Some(blocked)) = (rays.get(range.clone()), blocked.get_mut(range)) else {
+                    return;
+                };
+                for (ray, blocked) in rays.iter().zip(blocked) {
+                    if *blocked {
+                        continue;
+                    }
+                    let Some(limit) = see_through_limit(ray, margin) else {
+                        continue;
+                    };
+                    *blocked =
+                        c.may_hit(ray, limit) && segment.ray_hit(&origin, ray).is_some_and(|t| t < limit);
+                }
+            };
+            match c.beam_window(frame_rad).filter(|_| screen_by_angle) {
+                Some(window) => for_beams_in_window(point_beam_rad, window, &mut test),
+                None => test(0..rays.len()),
+            }
         }
-        count
+        if shortest_sq < RayConstants::NEAR_M * RayConstants::NEAR_M {
+            // Rays too short for their angle to be trusted: every segment.
+            for c in ray_constants.iter() {
+                let Some(s) = segments.get(c.index) else {
+                    continue;
+                };
+                let segment = Segment::new(s.start, s.end);
+                for (ray, blocked) in rays.iter().zip(blocked.iter_mut()) {
+                    if *blocked || ray.norm_squared() >= RayConstants::NEAR_M * RayConstants::NEAR_M {
+                        continue;
+                    }
+                    let Some(limit) = see_through_limit(ray, margin) else {
+                        continue;
+                    };
+                    *blocked =
+                        c.may_hit(ray, limit) && segment.ray_hit(&origin, ray).is_some_and(|t| t < limit);
+                }
+            }
+        }
+        blocked.iter().filter(|b| **b).count()
     }
 
-    /// One association pass at `pose`: each point goes to its nearest segment if within `gate`;
-    /// returns the Huber-weighted normal equations of the point-to-segment residuals.
+    /// One association pass at `pose`: each point goes to its nearest segment if within `gate`,
+    /// with its Huber weight. Fills [`Self::association`] and returns the pass's sums, with the
+    /// normal equations at `pose` and, with `noise`, the noise sums of the covariance.
     ///
-    /// Only the segments the grid lists near the point are searched, in index order; the others
-    /// are farther than the gate, so the pick and every sum are those of a search over all.
-    fn accumulate(&self, pose: &Vector3<f64>, gate: f64, noise: bool) -> Normal {
+    /// A point keeps the segment it went to in an earlier pass of this scan when no other segment
+    /// can have come nearer since: its margin (the distance to the second nearest segment, or a
+    /// lower bound of it, less the nearest) exceeds twice the distance any point can have moved
+    /// ([`Self::displacement_bound_m`]); an outlier stays one while no segment can have come
+    /// within the gate. The others are searched among the segments the grid lists near the
+    /// point, in index order; the unlisted ones are farther than the gate. Either way the pick
+    /// and every sum are those of a search over all segments.
+    fn associate(&mut self, pose: &Vector3<f64>, gate: f64, noise: bool) -> Normal {
         #[cfg(test)]
         if self.reference {
-            return self.accumulate_reference(pose, gate, noise);
+            return self.associate_reference(pose, gate, noise);
         }
+        let count = self.points_in_robot.len();
+        // How far any point can have moved since the pose the records refer to; `None`: they
+        // cannot help, search every point.
+        let moved_m = self
+            .records_pose
+            .map(|from| self.displacement_bound_m(&from, pose))
+            .filter(|m| *m < gate);
+        if moved_m.is_none() {
+            self.records_pose = Some(*pose);
+            self.segment_of_point.clear();
+            self.segment_of_point.resize(count, NO_SEGMENT);
+            self.margin_of_point.clear();
+            self.margin_of_point.resize(count, 0.0);
+        }
+        let moved = moved_m.unwrap_or(0.0);
+        let mut association = std::mem::take(&mut self.association);
+        let mut segment_of_point = std::mem::take(&mut self.segment_of_point);
+        let mut margin_of_point = std::mem::take(&mut self.margin_of_point);
         let lookup = self.grid.lookup(gate);
-        self.accumulate_with(pose, gate, noise, |q, gate_sq| {
+        let mut sums = self.associate_with(&mut association, pose, gate, noise, |i, q, gate_sq| {
+            let (Some(kept), Some(margin)) = (segment_of_point.get_mut(i), margin_of_point.get_mut(i)) else {
+                return None;
+            };
+            if moved_m.is_some() {
+                if *kept == NO_SEGMENT {
+                    if *margin - moved >= gate {
+                        return None;
+                    }
+                } else if 2.0 * moved < *margin {
+                    let id = *kept as usize;
+                    let (_, contact) = self.segments.get(id)?.closer_than(q, gate_sq)?;
+                    return Some((id, contact));
+                }
+            }
             let mut best_sq = gate_sq;
-            let mut best: Option<(f64, Vector2<f64>)> = None;
+            let mut second_sq = gate_sq;
+            let mut best = None;
             for &id in lookup.near(q) {
                 let Some(s) = self.segments.get(id as usize) else {
                     continue;
                 };
-                if let Some((d_sq, residual, u)) = s.closer_than(q, best_sq) {
-                    best_sq = d_sq;
-                    best = Some((residual, u));
+                match s.closer_than(q, best_sq) {
+                    Some((d_sq, contact)) => {
+                        second_sq = second_sq.min(best_sq);
+                        best_sq = d_sq;
+                        best = Some((id as usize, contact));
+                    }
+                    None => second_sq = second_sq.min(s.line_distance_sq(q)),
                 }
             }
+            // The records refer to `records_pose`, which is `moved` from here.
+            (*kept, *margin) = match &best {
+                Some((id, _)) => (*id as u32, second_sq.sqrt() - best_sq.sqrt() - 2.0 * moved),
+                None => (NO_SEGMENT, gate - moved),
+            };
             best
-        })
+        });
+        self.association = association;
+        self.segment_of_point = segment_of_point;
+        self.margin_of_point = margin_of_point;
+        (sums.h, sums.g) = self.normal_at(pose);
+        sums
     }
 
-    /// The association pass of [`Self::accumulate`] with the nearest-segment search given:
-    /// `nearest(q, gate_sq)` is the residual and its unit gradient at the segment nearest to the
-    /// world point `q` within `sqrt(gate_sq)` of it, `None` for an outlier.
-    fn accumulate_with(
+    /// An upper bound \[m\] of how far any point of the scan moves between the poses `from` and
+    /// `to`: the translation plus the rotation times the farthest point, padded over rounding.
+    fn displacement_bound_m(&self, from: &Vector3<f64>, to: &Vector3<f64>) -> f64 {
+        let moved = (to.xy() - from.xy()).norm() + self.farthest_m * wrap_angle(to.z - from.z).abs();
+        moved * (1.0 + 1e-9) + 1e-9
+    }
+
+    /// The association pass of [`Self::associate`] into `association`, with the nearest-segment
+    /// search given: `nearest(i, q, gate_sq)` is the index of the segment point `i`
+    /// (at `q` in the world) goes to within `sqrt(gate_sq)` and where `q` meets it, `None` for an
+    /// outlier. The returned sums leave `h` and `g` empty.
+    fn associate_with(
         &self,
+        association: &mut Association,
         pose: &Vector3<f64>,
         gate: f64,
         noise: bool,
-        mut nearest: impl FnMut(&Vector2<f64>, f64) -> Option<(f64, Vector2<f64>)>,
+        mut nearest: impl FnMut(usize, &Vector2<f64>, f64) -> Option<(usize, Contact)>,
     ) -> Normal {
         let trig = pose.z.sin_cos();
         let t = pose.xy();
         let huber_k = self.config.huber_k_m;
         let gate_sq = gate * gate;
         let sensor = self.sensor_xy_in_robot;
+        association.moments.clear();
+        association
+            .moments
+            .resize(self.segments.len(), Moments::default());
+        association.ends.clear();
         let mut out = Normal::zeros();
-        for p in &self.points_in_robot {
+        for (i, p) in self.points_in_robot.iter().enumerate() {
             // Rotated point (world frame, relative to the robot origin) and world point.
             let rp = rotate(trig, p);
             let q = rp + t;
-            let Some((r, u)) = nearest(&q, gate_sq) else {
+            let Some((index, contact)) = nearest(i, &q, gate_sq) else {
                 continue;
             };
-            let j = Vector3::new(u.x, u.y, u.x * -rp.y + u.y * rp.x);
+            let r = contact.residual;
             let w = if r.abs() <= huber_k {
                 1.0
             } else {
                 huber_k / r.abs()
             };
-            out.h += (w * j) * j.transpose();
-            out.g += (w * r) * j;
             out.inliers += 1;
             out.sum_w_r2 += w * r * r;
             out.sum_r2 += r * r;
+            match (contact.end, self.segments.get(index)) {
+                (None, _) => {
+                    if let Some(moments) = association.moments.get_mut(index) {
+                        moments.add(w, p);
+                    }
+                }
+                (Some(end), Some(segment)) => association.ends.push(EndContact {
+                    point: *p,
+                    end,
+                    normal: segment.normal,
+                    w,
+                }),
+                (Some(_), None) => {}
+            }
             if noise {
                 // The beam in the world frame; the residual moves by cos(incidence) per metre
                 // of range error along it.
+                let u = contact.gradient;
+                let j = Vector3::new(u.x, u.y, u.x * -rp.y + u.y * rp.x);
                 let beam = rotate(trig, &(p - sensor));
                 let beam_sq = beam.norm_squared();
                 let c2 = if beam_sq > 0.0 {
@@ -869,6 +1201,102 @@ impl ScanMatcher {
         }
         out
     }
+
+    /// The normal equations `(H, g) = (sum w J^T J, sum w J^T r)` of the point-to-segment residuals
+    /// of [`Self::association`] at `pose`, its weights fixed: the Gauss-Newton system whose
+    /// solution is the LRF pose `p_i^r` (Eq. 4.32).
+    ///
+    /// Between a segment's ends the residual is `r = n . (R p + t) - n . a` (normal `n`, start
+    /// `a`) and its Jacobian `J = [n_x, n_y, d . R p]` (direction `d`): with `n_r = R^T n` and
+    /// `d_r = R^T d`, `sum w r = n_r . sum w p + (n . t - n . a) sum w`, `sum w J_3 = d_r . sum w p`,
+    /// `sum w J_3^2 = d_r^T (sum w p p^T) d_r` and `sum w r J_3 = n_r^T (sum w p p^T) d_r +
+    /// (n . t - n . a) sum w J_3`, so each segment costs the same whatever its number of points.
+    /// The points beyond an end are summed one by one.
+    fn normal_at(&self, pose: &Vector3<f64>) -> (Matrix3<f64>, Vector3<f64>) {
+        let trig = pose.z.sin_cos();
+        let (sin, cos) = trig;
+        let t = pose.xy();
+        let to_robot = |v: &Vector2<f64>| Vector2::new(cos * v.x + sin * v.y, -sin * v.x + cos * v.y);
+        let mut h = Matrix3::zeros();
+        let mut g = Vector3::zeros();
+        for (s, m) in self.segments.iter().zip(&self.association.moments) {
+            if m.w == 0.0 {
+                continue;
+            }
+            let n = s.normal;
+            let n_r = to_robot(&n);
+            let d_r = to_robot(&s.dir);
+            let offset = n.dot(&t) - n.dot(&s.start);
+            let sum_w_r = m.linear(&n_r) + offset * m.w;
+            let sum_w_j3 = m.linear(&d_r);
+            let sum_w_r_j3 = m.quadratic(&n_r, &d_r) + offset * sum_w_j3;
+            h[(0, 0)] += m.w * n.x * n.x;
+            h[(0, 1)] += m.w * n.x * n.y;
+            h[(1, 1)] += m.w * n.y * n.y;
+            h[(0, 2)] += n.x * sum_w_j3;
+            h[(1, 2)] += n.y * sum_w_j3;
+            h[(2, 2)] += m.quadratic(&d_r, &d_r);
+            g.x += n.x * sum_w_r;
+            g.y += n.y * sum_w_r;
+            g.z += sum_w_r_j3;
+        }
+        h[(1, 0)] = h[(0, 1)];
+        h[(2, 0)] = h[(0, 2)];
+        h[(2, 1)] = h[(1, 2)];
+        for e in &self.association.ends {
+            let rp = rotate(trig, &e.point);
+            let offset = rp + t - e.end;
+            let r = offset.norm();
+            let u = end_gradient(&offset, r, &e.normal);
+            let j = Vector3::new(u.x, u.y, u.x * -rp.y + u.y * rp.x);
+            h += (e.w * j) * j.transpose();
+            g += (e.w * r) * j;
+        }
+        (h, g)
+    }
+}
+
+/// [`ScanMatcher::match_from_gate`] associates the points afresh once the pose has moved, at the
+/// farthest point, by more than this fraction of the gate since the last association.
+const REASSOCIATE_GATE_FRACTION: f64 = 0.25;
+
+/// [`ScanMatcher::segment_of_point`] of an outlier.
+const NO_SEGMENT: u32 = u32::MAX;
+
+/// Calls `visit` with the index ranges of the ascending `beams_rad` that lie in `window` =
+/// `(low, high)` \[rad\] modulo `2 pi`; with the whole range when the window repeats more often
+/// than a scan can span.
+fn for_beams_in_window(
+    beams_rad: &[f64],
+    (low, high): (f64, f64),
+    mut visit: impl FnMut(std::ops::Range<usize>),
+) {
+    let (Some(&first), Some(&last)) = (beams_rad.first(), beams_rad.last()) else {
+        return;
+    };
+    let turn = 2.0 * PI;
+    let (lowest, highest) = (((first - high) / turn).ceil(), ((last - low) / turn).floor());
+    let few_turns = highest - lowest <= 8.0;
+    if !few_turns {
+        visit(0..beams_rad.len());
+        return;
+    }
+    let mut shift = lowest;
+    while shift <= highest {
+        let (lo, hi) = (low + shift * turn, high + shift * turn);
+        let start = beams_rad.partition_point(|b| *b < lo);
+        let end = beams_rad.partition_point(|b| *b <= hi);
+        visit(start..end);
+        shift += 1.0;
+    }
+}
+
+/// The largest distance of `points` from the origin \[m\].
+fn farthest_m(points: &[Vector2<f64>]) -> f64 {
+    points
+        .iter()
+        .fold(0.0, |a: f64, p| a.max(p.norm_squared()))
+        .sqrt()
 }
 
 /// `p` turned by the angle whose `(sin, cos)` is `trig`.

@@ -1,11 +1,14 @@
-//! The scan matcher's passes as first written, searching every segment for every beam: the
-//! reference that `tests.rs` holds the grid-based passes to, bit for bit. Both share what does
-//! not depend on the search (the beam geometry, the sums of [`ScanMatcher::accumulate_with`]);
-//! what the fast passes change (the cached beam angles, the grid, the ray screening) is
-//! written here in full.
+//! The scan matcher's passes with the plainest searches, every segment for every beam: the
+//! reference that `tests.rs` holds the fast passes to, bit for bit. Both share what does not
+//! depend on the search (the beam geometry, the sums of [`ScanMatcher::associate_with`], the
+//! Gauss-Newton iterations on the association); what the fast passes change (the cached beam
+//! angles, the grid, the ray screening) is written here in full.
 
-use super::{LrfScan, Normal, ScanMatcher, Segment, return_in_robot, rotate, see_through_limit};
-use nalgebra::{Vector2, Vector3};
+use super::{
+    Contact, LrfScan, Normal, ScanMatcher, Segment, end_gradient, farthest_m, return_in_robot, rotate,
+    see_through_limit,
+};
+use nalgebra::Vector3;
 
 impl ScanMatcher {
     /// Tests only: this matcher with the brute-force passes of this file.
@@ -14,20 +17,26 @@ impl ScanMatcher {
         self
     }
 
-    /// Fills the scratch buffer with the valid beam end points in the robot frame.
+    /// Fills the scratch buffers with the valid beam end points in the robot frame, their beam
+    /// angles and the farthest point's distance.
     pub(super) fn collect_points_reference(&mut self, scan: &LrfScan<'_>) {
         let sensor_trig = scan.sensor_in_robot.z.sin_cos();
         let sensor_xy = scan.sensor_in_robot.xy();
         self.sensor_xy_in_robot = sensor_xy;
+        self.sensor_yaw_in_robot = scan.sensor_in_robot.z;
+        self.beams_ascending = scan.angle_increment_rad > 0.0;
         self.points_in_robot.clear();
+        self.point_beam_rad.clear();
         for (k, range) in scan.ranges_m.iter().enumerate() {
             let Some(r) = self.config.usable_range(*range) else {
                 continue;
             };
-            let beam_trig = (scan.first_angle_rad + k as f64 * scan.angle_increment_rad).sin_cos();
+            let beam_rad = scan.first_angle_rad + k as f64 * scan.angle_increment_rad;
             self.points_in_robot
-                .push(return_in_robot(sensor_xy, sensor_trig, r, beam_trig));
+                .push(return_in_robot(sensor_xy, sensor_trig, r, beam_rad.sin_cos()));
+            self.point_beam_rad.push(beam_rad);
         }
+        self.farthest_m = farthest_m(&self.points_in_robot);
     }
 
     /// Number of returns whose beam, cast from the sensor at `pose`, crosses a wall more than `margin`
@@ -51,41 +60,53 @@ impl ScanMatcher {
         count
     }
 
-    /// One association pass at `pose`: each point goes to its nearest segment if within `gate`;
-    /// returns the Huber-weighted normal equations of the point-to-segment residuals.
-    pub(super) fn accumulate_reference(&self, pose: &Vector3<f64>, gate: f64, noise: bool) -> Normal {
-        self.accumulate_with(pose, gate, noise, |q, gate_sq| {
+    /// One association pass at `pose`: each point goes to its nearest segment if within `gate`,
+    /// with its Huber weight, searching every segment for every point; fills the association and
+    /// returns the pass's sums.
+    pub(super) fn associate_reference(&mut self, pose: &Vector3<f64>, gate: f64, noise: bool) -> Normal {
+        let mut association = std::mem::take(&mut self.association);
+        let mut sums = self.associate_with(&mut association, pose, gate, noise, |_, q, gate_sq| {
             let mut best_sq = gate_sq;
-            let mut best: Option<(f64, Vector2<f64>)> = None;
-            for s in &self.segments {
+            let mut best = None;
+            for (index, s) in self.segments.iter().enumerate() {
                 let aq = q - s.start;
                 let line = s.normal.dot(&aq);
                 if line * line >= best_sq {
                     continue;
                 }
                 let along = s.dir.dot(&aq);
-                let (d_sq, residual, u) = if along < 0.0 {
+                let (d_sq, residual, u, end) = if along < 0.0 {
                     let d_sq = aq.norm_squared();
-                    (d_sq, d_sq.sqrt(), aq)
+                    (d_sq, d_sq.sqrt(), aq, Some(s.start))
                 } else if along > s.length {
                     let e = q - s.end;
                     let d_sq = e.norm_squared();
-                    (d_sq, d_sq.sqrt(), e)
+                    (d_sq, d_sq.sqrt(), e, Some(s.end))
                 } else {
-                    (line * line, line, s.normal)
+                    (line * line, line, s.normal, None)
                 };
                 if d_sq < best_sq {
                     best_sq = d_sq;
                     // For an end point the gradient of the distance is the unit vector from it.
-                    let u = if along < 0.0 || along > s.length {
-                        if residual > 1e-12 { u / residual } else { s.normal }
+                    let gradient = if end.is_some() {
+                        end_gradient(&u, residual, &s.normal)
                     } else {
                         u
                     };
-                    best = Some((residual, u));
+                    best = Some((
+                        index,
+                        Contact {
+                            residual,
+                            gradient,
+                            end,
+                        },
+                    ));
                 }
             }
             best
-        })
+        });
+        self.association = association;
+        (sums.h, sums.g) = self.normal_at(pose);
+        sums
     }
 }

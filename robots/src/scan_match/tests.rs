@@ -1,6 +1,6 @@
-//! The grid-based passes against the brute-force reference (`reference.rs`): random maps, scans,
-//! seeds and gates give bit-identical matches, rejections, association sums and see-through counts,
-//! and the grid lists every segment the brute-force search could pick.
+//! The fast passes against the brute-force reference (`reference.rs`): random maps, scans, seeds
+//! and gates give bit-identical matches, rejections, associations with their sums and see-through
+//! counts, and the grid lists every segment the brute-force search could pick.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use super::{LrfScan, ScanMatchConfig, ScanMatcher, Segment};
@@ -215,14 +215,17 @@ proptest! {
         )?;
     }
 
-    /// One association pass and the see-through count at any pose and gate agree bit for bit,
-    /// including gates above the grid's largest level.
+    /// One association pass (the association, its sums and normal equations), a second one
+    /// nearby that reuses its picks, and the see-through count at any pose and gate agree bit for
+    /// bit, including gates above the grid's largest level.
     #[test]
     fn grid_passes_are_bit_identical_to_brute_force(
         case in case(),
         pose_offset in (-1.0..1.0f64, -1.0..1.0f64, -PI..PI),
         gate_m in 0.001..3.0f64,
         noise in any::<bool>(),
+        nudge in (-0.05..0.05f64, -0.05..0.05f64, -0.02..0.02f64),
+        shrink in 0.5..1.0f64,
     ) {
         let walls = case.walls();
         let (mut fast, mut reference) = pair(case.config(), &walls);
@@ -231,8 +234,15 @@ proptest! {
         fast.collect_points(&scan);
         reference.collect_points(&scan);
         same(&fast.points_in_robot, &reference.points_in_robot)?;
+        same(&fast.point_beam_rad, &reference.point_beam_rad)?;
         let pose = case.truth + Vector3::new(pose_offset.0, pose_offset.1, pose_offset.2);
-        same(&fast.accumulate(&pose, gate_m, noise), &reference.accumulate(&pose, gate_m, noise))?;
+        same(&fast.associate(&pose, gate_m, noise), &reference.associate(&pose, gate_m, noise))?;
+        same(&fast.association, &reference.association)?;
+        // A pass that reuses the first one's picks where they must hold.
+        let nearby = pose + Vector3::new(nudge.0, nudge.1, nudge.2);
+        let gate_m = gate_m * shrink;
+        same(&fast.associate(&nearby, gate_m, noise), &reference.associate(&nearby, gate_m, noise))?;
+        same(&fast.association, &reference.association)?;
         prop_assert_eq!(
             fast.count_see_through(&pose, gate_m),
             reference.count_see_through(&pose, gate_m)

@@ -644,8 +644,9 @@ pub struct ScanMatcher {
     margin_of_point: Vec<f64>,
     /// Scratch: [`RayConstants`] of the segments the see-through test can count.
     ray_constants: Vec<RayConstants>,
-    /// Scratch: each return's ray from the sensor in the world frame, for the see-through test.
-    rays: Vec<Vector2<f64>>,
+    /// Scratch: each return's ray from the sensor in the world frame with its
+    /// [`see_through_limit`], for the see-through test.
+    rays: Vec<(Vector2<f64>, Option<f64>)>,
     /// Scratch: whether each return's ray is blocked, for the see-through test.
     blocked: Vec<bool>,
     /// Tests only: run the kept brute-force passes (`reference.rs`) instead.
@@ -969,7 +970,7 @@ impl ScanMatcher {
             let ray = pose.xy() + rotate(trig, p) - origin;
             reach = reach.max(ray.x.abs()).max(ray.y.abs());
             shortest_sq = shortest_sq.min(ray.norm_squared());
-            self.rays.push(ray);
+            self.rays.push((ray, see_through_limit(&ray, margin)));
         }
         self.ray_constants.clear();
         for (index, s) in self.segments.iter().enumerate() {
@@ -996,48 +997,36 @@ impl ScanMatcher {
         blocked.resize(rays.len(), false);
         let frame_rad = pose.z + self.sensor_yaw_in_robot;
         let screen_by_angle = self.beams_ascending;
+        let near_sq = RayConstants::NEAR_M * RayConstants::NEAR_M;
         for c in ray_constants.iter() {
             let Some(s) = segments.get(c.index) else {
                 continue;
             };
             let segment = Segment::new(s.start, s.end);
-            let mut test = |range: std::ops::Range<usize>| {
+            let mut test = |range: std::ops::Range<usize>, only_short: bool| {
                 let (Some(rays), Some(blocked)) = (rays.get(range.clone()), blocked.get_mut(range)) else {
                     return;
                 };
-                for (ray, blocked) in rays.iter().zip(blocked) {
-                    if *blocked {
-                        continue;
-                    }
-                    let Some(limit) = see_through_limit(ray, margin) else {
+                for ((ray, limit), blocked) in rays.iter().zip(blocked) {
+                    let Some(limit) = *limit else {
                         continue;
                     };
+                    if *blocked || (only_short && ray.norm_squared() >= near_sq) {
+                        continue;
+                    }
                     *blocked =
                         c.may_hit(ray, limit) && segment.ray_hit(&origin, ray).is_some_and(|t| t < limit);
                 }
             };
             match c.beam_window(frame_rad).filter(|_| screen_by_angle) {
-                Some(window) => for_beams_in_window(point_beam_rad, window, &mut test),
-                None => test(0..rays.len()),
-            }
-        }
-        if shortest_sq < RayConstants::NEAR_M * RayConstants::NEAR_M {
-            // Rays too short for their angle to be trusted: every segment.
-            for c in ray_constants.iter() {
-                let Some(s) = segments.get(c.index) else {
-                    continue;
-                };
-                let segment = Segment::new(s.start, s.end);
-                for (ray, blocked) in rays.iter().zip(blocked.iter_mut()) {
-                    if *blocked || ray.norm_squared() >= RayConstants::NEAR_M * RayConstants::NEAR_M {
-                        continue;
+                Some(window) => {
+                    for_beams_in_window(point_beam_rad, window, |range| test(range, false));
+                    if shortest_sq < near_sq {
+                        // Rays too short for their angle to be trusted: tried outside the window.
+                        test(0..rays.len(), true);
                     }
-                    let Some(limit) = see_through_limit(ray, margin) else {
-                        continue;
-                    };
-                    *blocked =
-                        c.may_hit(ray, limit) && segment.ray_hit(&origin, ray).is_some_and(|t| t < limit);
                 }
+                None => test(0..rays.len(), false),
             }
         }
         blocked.iter().filter(|b| **b).count()
@@ -1111,7 +1100,10 @@ impl ScanMatcher {
             }
             // The records refer to `records_pose`, which is `moved` from here.
             (*kept, *margin) = match &best {
-                Some((id, _)) => (*id as u32, second_sq.sqrt() - best_sq.sqrt() - 2.0 * moved),
+                Some((id, contact)) => (
+                    *id as u32,
+                    second_sq.sqrt() - contact.residual.abs() - 2.0 * moved,
+                ),
                 None => (NO_SEGMENT, gate - moved),
             };
             best

@@ -585,6 +585,20 @@ impl Moments {
     }
 }
 
+impl Association {
+    /// Adds `run` to the moments of segment `index` (none for an index out of range).
+    fn merge(&mut self, index: usize, run: &Moments) {
+        if let Some(m) = self.moments.get_mut(index) {
+            m.w += run.w;
+            m.wx += run.wx;
+            m.wy += run.wy;
+            m.wxx += run.wxx;
+            m.wxy += run.wxy;
+            m.wyy += run.wyy;
+        }
+    }
+}
+
 /// A point associated with a segment's end, whose residual (the distance to the end) stays a
 /// per-point term of the normal equations.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -1144,6 +1158,9 @@ impl ScanMatcher {
             .moments
             .resize(self.segments.len(), Moments::default());
         association.ends.clear();
+        // Consecutive beams mostly meet the same segment: their moments are summed here and
+        // merged into the segment's when the segment changes.
+        let (mut run_segment, mut run) = (usize::MAX, Moments::default());
         let mut out = Normal::zeros();
         for (i, p) in self.points_in_robot.iter().enumerate() {
             // Rotated point (world frame, relative to the robot origin) and world point.
@@ -1163,9 +1180,11 @@ impl ScanMatcher {
             out.sum_r2 += r * r;
             match (contact.end, self.segments.get(index)) {
                 (None, _) => {
-                    if let Some(moments) = association.moments.get_mut(index) {
-                        moments.add(w, p);
+                    if index != run_segment {
+                        association.merge(run_segment, &run);
+                        (run_segment, run) = (index, Moments::default());
                     }
+                    run.add(w, p);
                 }
                 (Some(end), Some(segment)) => association.ends.push(EndContact {
                     point: *p,
@@ -1191,6 +1210,7 @@ impl ScanMatcher {
                 out.sum_w_c2 += w * c2;
             }
         }
+        association.merge(run_segment, &run);
         out
     }
 

@@ -4,9 +4,9 @@
 //! Gauss-Newton iterations on the association); what the fast passes change (the cached beam
 //! angles, the grid, the ray screening) is written here in full.
 
+use super::see_through::see_through_limit;
 use super::{
     Contact, LrfScan, Normal, ScanMatcher, Segment, end_gradient, farthest_m, return_in_robot, rotate,
-    see_through_limit,
 };
 use nalgebra::Vector3;
 

@@ -1,0 +1,205 @@
+//! The see-through check: how many returns lie beyond a wall that their beam crosses first, at
+//! the matched pose (a match through a wall is rejected).
+
+use nalgebra::{Vector2, Vector3};
+
+use super::*;
+
+/// Per-scan constants of one segment for the see-through test from one sensor position.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct RayConstants {
+    /// Index of the segment in [`ScanMatcher::segments`].
+    index: usize,
+    /// `end - start`.
+    e: Vector2<f64>,
+    /// `start - origin`.
+    ao: Vector2<f64>,
+    /// `cross(ao, e)`: the ray parameter of the crossing times `cross(dir, e)`.
+    tn: f64,
+}
+
+impl RayConstants {
+    /// `false` only if [`Segment::ray_hit`] from the same origin along `dir` misses, or hits at a
+    /// ray parameter `t >= limit` (`0 < limit <= 1`). Decided from the signs and sizes of the
+    /// numerators and the denominator of `t` and `u`, without dividing; each test is exact in
+    /// floating point: the quotient's sign, and `|n| > |d| x` giving `n / d >= x` after rounding
+    /// (with a relative pad of 1e-12 over the rounding of `|d| x`).
+    #[inline(always)]
+    fn may_hit(&self, dir: &Vector2<f64>, limit: f64) -> bool {
+        let denom = dir.x * self.e.y - dir.y * self.e.x;
+        let un = self.ao.x * dir.y - self.ao.y * dir.x;
+        let parallel = denom.abs() < 1e-12 || denom.is_nan();
+        let behind = self.tn * denom < 0.0;
+        let beyond_limit = self.tn.abs() >= denom.abs() * limit * (1.0 + 1e-12);
+        // The size bound keeps `u` from underflowing to -0, which `ray_hit` would accept.
+        let before_start = un * denom < 0.0 && un.abs() >= denom.abs() * 1e-280;
+        let past_end = un.abs() >= 2.0 * denom.abs();
+        !(parallel | behind | beyond_limit | before_start | past_end)
+    }
+
+    /// The beam angles \[rad, sensor frame\] whose rays can cross this segment, as `(low, high)`
+    /// (`low <= high`, to be taken modulo `2 pi`), for a sensor turned by `frame_rad` in the world;
+    /// `None` when every beam can (the segment passes near the sensor, or the map is too large
+    /// for the angles' rounding to stay below the pad).
+    ///
+    /// A ray crosses the segment only if its direction lies in the angle the segment subtends at
+    /// the sensor. Directions and angles are rounded by far less than [`Self::ANGLE_PAD_RAD`]
+    /// while the ends lie at least [`Self::NEAR_M`] from the sensor, coordinates stay below
+    /// [`Self::FAR_M`] and the ray is at least [`Self::NEAR_M`] long.
+    fn beam_window(&self, frame_rad: f64) -> Option<(f64, f64)> {
+        let a = self.ao;
+        let b = self.ao + self.e;
+        let scale = a.abs().max().max(b.abs().max());
+        let within_reach = scale < Self::FAR_M;
+        if a.norm() < Self::NEAR_M || b.norm() < Self::NEAR_M || !within_reach {
+            return None;
+        }
+        let width = (a.x * b.y - a.y * b.x).atan2(a.dot(&b));
+        if width.abs() > PI - 1e-3 {
+            return None;
+        }
+        let first = a.y.atan2(a.x) - frame_rad;
+        let (low, high) = if width >= 0.0 {
+            (first, first + width)
+        } else {
+            (first + width, first)
+        };
+        Some((low - Self::ANGLE_PAD_RAD, high + Self::ANGLE_PAD_RAD))
+    }
+
+    /// Padding of [`Self::beam_window`] \[rad\]: far above the angles' rounding, far below a beam step.
+    const ANGLE_PAD_RAD: f64 = 1e-6;
+    /// Shortest distance from the sensor of a segment end and length of a ray that
+    /// [`Self::beam_window`] screens by angle \[m\].
+    const NEAR_M: f64 = 1e-3;
+    /// Largest coordinate (relative to the sensor) that [`Self::beam_window`] screens by angle \[m\].
+    const FAR_M: f64 = 1e4;
+}
+
+/// Calls `visit` with the index ranges of the ascending `beams_rad` that lie in `window` =
+/// `(low, high)` \[rad\] modulo `2 pi`; with the whole range when the window repeats more often
+/// than a scan can span.
+pub(super) fn for_beams_in_window(
+    beams_rad: &[f64],
+    (low, high): (f64, f64),
+    mut visit: impl FnMut(std::ops::Range<usize>),
+) {
+    let (Some(&first), Some(&last)) = (beams_rad.first(), beams_rad.last()) else {
+        return;
+    };
+    let turn = 2.0 * PI;
+    let (lowest, highest) = (((first - high) / turn).ceil(), ((last - low) / turn).floor());
+    let few_turns = highest - lowest <= 8.0;
+    if !few_turns {
+        visit(0..beams_rad.len());
+        return;
+    }
+    let mut shift = lowest;
+    while shift <= highest {
+        let (lo, hi) = (low + shift * turn, high + shift * turn);
+        let start = beams_rad.partition_point(|b| *b < lo);
+        let end = beams_rad.partition_point(|b| *b <= hi);
+        visit(start..end);
+        shift += 1.0;
+    }
+}
+
+/// A wall crossing `ray` (from the sensor, `t = 1` at the return) at a ray parameter below this
+/// lies more than `margin` before the return; `None` for a ray no longer than `margin`, which the
+/// see-through test does not count.
+#[inline(always)]
+pub(super) fn see_through_limit(ray: &Vector2<f64>, margin: f64) -> Option<f64> {
+    let length = ray.norm();
+    if length <= margin {
+        None
+    } else {
+        Some(1.0 - margin / length)
+    }
+}
+
+impl ScanMatcher {
+    /// Number of returns whose beam, cast from the sensor at `pose`, crosses a wall more than `margin`
+    /// before reaching the return.
+    ///
+    /// Segments whose line lies farther from the sensor than any ray reaches are dropped for the
+    /// whole scan; each other segment is tried only on the rays whose beam angle lies in the angle
+    /// it subtends at the sensor ([`RayConstants::beam_window`], a binary search in the
+    /// ascending beam angles), screened without division ([`RayConstants::may_hit`]) before
+    /// [`Segment::ray_hit`]. Each step only drops pairs that `ray_hit` would not count, so the
+    /// count is that of testing them all.
+    pub(super) fn count_see_through(&mut self, pose: &Vector3<f64>, margin: f64) -> usize {
+        #[cfg(test)]
+        if self.reference {
+            return self.count_see_through_reference(pose, margin);
+        }
+        let trig = pose.z.sin_cos();
+        let origin = pose.xy() + rotate(trig, &self.sensor_xy_in_robot);
+        self.rays.clear();
+        let mut reach: f64 = 0.0;
+        let mut shortest_sq = f64::INFINITY;
+        for p in &self.points_in_robot {
+            let ray = pose.xy() + rotate(trig, p) - origin;
+            reach = reach.max(ray.x.abs()).max(ray.y.abs());
+            shortest_sq = shortest_sq.min(ray.norm_squared());
+            self.rays.push((ray, see_through_limit(&ray, margin)));
+        }
+        self.ray_constants.clear();
+        for (index, s) in self.segments.iter().enumerate() {
+            let e = s.end - s.start;
+            let ao = s.start - origin;
+            let tn = ao.x * e.y - ao.y * e.x;
+            // Above `|cross(ray, e)|` for every ray, rounding included; `|tn|` beyond it puts the
+            // crossing at `t > 1` for every ray.
+            let denom_bound = reach * (e.x.abs() + e.y.abs()) * (1.0 + 1e-12);
+            if tn.abs() >= denom_bound {
+                continue;
+            }
+            self.ray_constants.push(RayConstants { index, e, ao, tn });
+        }
+        let Self {
+            segments,
+            rays,
+            blocked,
+            ray_constants,
+            point_beam_rad,
+            ..
+        } = self;
+        blocked.clear();
+        blocked.resize(rays.len(), false);
+        let frame_rad = pose.z + self.sensor_yaw_in_robot;
+        let screen_by_angle = self.beams_ascending;
+        let near_sq = RayConstants::NEAR_M * RayConstants::NEAR_M;
+        for c in ray_constants.iter() {
+            let Some(s) = segments.get(c.index) else {
+                continue;
+            };
+            let segment = Segment::new(s.start, s.end);
+            let mut test = |range: std::ops::Range<usize>, only_short: bool| {
+                let (Some(rays), Some(blocked)) = (rays.get(range.clone()), blocked.get_mut(range)) else {
+                    return;
+                };
+                for ((ray, limit), blocked) in rays.iter().zip(blocked) {
+                    let Some(limit) = *limit else {
+                        continue;
+                    };
+                    if *blocked || (only_short && ray.norm_squared() >= near_sq) {
+                        continue;
+                    }
+                    *blocked =
+                        c.may_hit(ray, limit) && segment.ray_hit(&origin, ray).is_some_and(|t| t < limit);
+                }
+            };
+            match c.beam_window(frame_rad).filter(|_| screen_by_angle) {
+                Some(window) => {
+                    for_beams_in_window(point_beam_rad, window, |range| test(range, false));
+                    if shortest_sq < near_sq {
+                        // Rays too short for their angle to be trusted: tried outside the window.
+                        test(0..rays.len(), true);
+                    }
+                }
+                None => test(0..rays.len(), false),
+            }
+        }
+        blocked.iter().filter(|b| **b).count()
+    }
+}

@@ -1,6 +1,7 @@
 //! Criterion bench of one scan-to-map match: a 667-beam, 240 deg scan (0.36 deg steps) against 20 wall
 //! segments, seeded 0.2 m / 10 deg off (the full gate schedule), and seeded as the closed loop does,
-//! about 1 cm off with the seed's covariance (`match_scan_near`). Needs `[[bench]] name =
+//! about 1 cm off with the seed's covariance (`match_scan_near`); and the closed loop's case in
+//! rt_square_lrf's room (four box walls, 16 faces), where every beam returns. Needs `[[bench]] name =
 //! "scan_match" harness = false` and criterion in the dev-dependencies of `robots`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -52,16 +53,21 @@ fn scan_ranges(walls: &[Segment], pose: &Vector3<f64>) -> Vec<Option<f64>> {
         .collect()
 }
 
+/// The scan of `ranges` from a sensor at the robot's origin.
+fn lrf_scan(ranges: &[Option<f64>]) -> LrfScan<'_> {
+    LrfScan {
+        first_angle_rad: FIRST_ANGLE,
+        angle_increment_rad: INCREMENT,
+        ranges_m: ranges,
+        sensor_in_robot: Vector3::zeros(),
+    }
+}
+
 fn bench_scan_match(c: &mut Criterion) {
     let walls = walls();
     let truth = Vector3::new(5.0, 0.0, 0.3);
     let ranges = scan_ranges(&walls, &truth);
-    let scan = LrfScan {
-        first_angle_rad: FIRST_ANGLE,
-        angle_increment_rad: INCREMENT,
-        ranges_m: &ranges,
-        sensor_in_robot: Vector3::zeros(),
-    };
+    let scan = lrf_scan(&ranges);
     let seed = truth + Vector3::new(0.14, 0.14, 10f64.to_radians());
     let Ok(mut matcher) = ScanMatcher::new(ScanMatchConfig::default(), &walls) else {
         return;
@@ -71,16 +77,74 @@ fn bench_scan_match(c: &mut Criterion) {
     c.bench_function("scan_match_667_beams_20_segments", |b| {
         b.iter(|| black_box(matcher.match_scan(black_box(&scan), black_box(&seed))))
     });
-    // The closed loop's case: the robot EKF's prediction, about 1 cm and 0.3 deg off, with its
-    // covariance (`match_scan_near` starts the gate at 4 sigma instead of 1 m).
+    bench_tracked(
+        c,
+        "scan_match_near_667_beams_20_segments",
+        &mut matcher,
+        &scan,
+        &truth,
+    );
+}
+
+/// The closed loop's case: the robot EKF's prediction, about 1 cm and 0.3 deg off `truth`, with
+/// its covariance (`match_scan_near` starts the gate at 4 sigma instead of 1 m).
+fn bench_tracked(
+    c: &mut Criterion,
+    name: &str,
+    matcher: &mut ScanMatcher,
+    scan: &LrfScan<'_>,
+    truth: &Vector3<f64>,
+) {
     let tracked = truth + Vector3::new(0.008, -0.006, 0.3f64.to_radians());
     let cov = Matrix3::from_diagonal(&Vector3::new(1e-4, 1e-4, 0.3f64.to_radians().powi(2)));
-    let check = matcher.match_scan_near(&scan, &tracked, &cov);
+    let check = matcher.match_scan_near(scan, &tracked, &cov);
     assert!(check.is_ok(), "the benched match must succeed: {check:?}");
-    c.bench_function("scan_match_near_667_beams_20_segments", |b| {
-        b.iter(|| black_box(matcher.match_scan_near(black_box(&scan), black_box(&tracked), black_box(&cov))))
+    c.bench_function(name, |b| {
+        b.iter(|| black_box(matcher.match_scan_near(black_box(scan), black_box(&tracked), black_box(&cov))))
     });
 }
 
-criterion_group!(benches, bench_scan_match);
+/// rt_square_lrf's room: four 0.1 m walls whose centrelines are those of the world file, each
+/// handed over as its four box faces, as `mrl run` builds the matcher.
+fn room() -> Vec<Segment> {
+    let centrelines = [
+        ([-1.6, -1.55], [3.6, -1.55]),
+        ([3.55, -1.6], [3.55, 4.1]),
+        ([3.6, 4.05], [-1.6, 4.05]),
+        ([-1.55, 4.1], [-1.55, -1.6]),
+    ];
+    centrelines
+        .iter()
+        .flat_map(|&(a, b)| {
+            let (a, b) = (Vector2::from(a), Vector2::from(b));
+            let along = b - a;
+            let half = Vector2::new(along.norm() * 0.5 + 0.05, 0.05);
+            Segment::box_faces((a + b) * 0.5, half, along.y.atan2(along.x))
+        })
+        .collect()
+}
+
+fn bench_scan_match_room(c: &mut Criterion) {
+    let walls = room();
+    let truth = Vector3::new(1.0, 1.2, 0.3);
+    let ranges = scan_ranges(&walls, &truth);
+    assert_eq!(
+        ranges.iter().flatten().count(),
+        BEAMS,
+        "every beam returns in the room"
+    );
+    let scan = lrf_scan(&ranges);
+    let Ok(mut matcher) = ScanMatcher::new(ScanMatchConfig::default(), &walls) else {
+        return;
+    };
+    bench_tracked(
+        c,
+        "scan_match_near_667_beams_room_16_faces",
+        &mut matcher,
+        &scan,
+        &truth,
+    );
+}
+
+criterion_group!(benches, bench_scan_match, bench_scan_match_room);
 criterion_main!(benches);

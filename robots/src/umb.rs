@@ -301,7 +301,7 @@ const REFINEMENT_TOLERANCE: f64 = 1e-6;
 /// kinematic model with the current estimate ([`UmbMeasurements::from_kinematic_model`]) and the
 /// first-order inverse of the difference between measured and simulated ends is added, until the
 /// update is below 1e-12 (a few passes for consistent data; noisy ends converge more slowly). If
-/// the last of [`REFINEMENT_PASSES`] still moves a factor by more than [`REFINEMENT_TOLERANCE`],
+/// the last of its 100 refinement passes still moves a factor by more than 1e-6,
 /// the estimate is not a calibration of the data and the result is
 /// [`RobotsError::DegenerateCalibration`] rather than an estimate whose last update still moved
 /// (up to 5e-2 for robots 15 % off with 7 cm end errors). With ideal-robot data this recovers the factors to

@@ -82,7 +82,7 @@ pub struct RunHeader {
     pub world_name: String,
     /// The world's RNG seed.
     pub seed: u64,
-    /// The robots, in the order of [`TruthFrame::robots`].
+    /// The robots, in the order of [`TruthFrame::robots`](crate::frames::TruthFrame::robots).
     pub robots: Vec<RobotInfo>,
     /// The walls.
     pub walls: Vec<WallInfo>,
@@ -91,7 +91,7 @@ pub struct RunHeader {
     /// Arm length of the quadrotor (centre to rotor), m, for drawing.
     pub uav_arm_length_m: f64,
     /// Names of the MRL estimators run side by side, in the order of
-    /// [`MrlStepFrame::estimators`] ("ekf", "pf", "range_ekf").
+    /// [`MrlStepFrame::estimators`](crate::frames::MrlStepFrame::estimators) ("ekf", "pf", "range_ekf").
     pub estimators: Vec<String>,
     /// The estimator whose output drives the controllers (one of `estimators`).
     pub active_estimator: String,

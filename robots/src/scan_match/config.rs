@@ -3,7 +3,7 @@
 use crate::RobotsError;
 use crate::check;
 
-/// Tuning of [`ScanMatcher`]. Every field has a default; a world file may give any subset.
+/// Tuning of [`ScanMatcher`](super::ScanMatcher). Every field has a default; a world file may give any subset.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ScanMatchConfig {
@@ -55,7 +55,7 @@ pub struct ScanMatchConfig {
     pub max_jump_m: f64,
     /// Largest accepted yaw difference between the matched pose and the seed \[rad\].
     pub max_jump_rad: f64,
-    /// [`ScanMatcher::match_scan_near`]: the first gate covers this many sigmas of the seed's
+    /// [`ScanMatcher::match_scan_near`](super::ScanMatcher::match_scan_near): the first gate covers this many sigmas of the seed's
     /// uncertainty (its position plus its yaw times the farthest return).
     pub seed_gate_sigmas: f64,
 }

@@ -22,14 +22,14 @@ pub struct ScanMatch {
     pub iterations: usize,
 }
 
-/// Why a scan match was rejected (carried by [`RobotsError::ScanRejected`]).
+/// Why a scan match was rejected (carried by [`RobotsError::ScanRejected`](crate::RobotsError::ScanRejected)).
 #[derive(Debug, Clone, PartialEq)]
 pub enum ScanRejection {
     /// The scan has fewer valid returns than the matcher needs (includes an empty scan).
     TooFewPoints {
         /// Valid returns in the scan.
         valid: usize,
-        /// Required number ([`ScanMatchConfig::min_inliers`]).
+        /// Required number ([`ScanMatchConfig::min_inliers`](super::ScanMatchConfig::min_inliers)).
         required: usize,
     },
     /// Too few points lie near a wall at the matched pose.
@@ -43,14 +43,14 @@ pub enum ScanRejection {
     ResidualTooLarge {
         /// RMS residual of the inliers \[m\].
         rms_m: f64,
-        /// Bound ([`ScanMatchConfig::max_rms_residual_m`]).
+        /// Bound ([`ScanMatchConfig::max_rms_residual_m`](super::ScanMatchConfig::max_rms_residual_m)).
         max_m: f64,
     },
     /// Too many beams pass through a wall at the matched pose (the scan was taken elsewhere).
     SeeThroughWalls {
         /// Returns lying behind a wall.
         points: usize,
-        /// Largest accepted number ([`ScanMatchConfig::max_see_through_fraction`] of the valid returns).
+        /// Largest accepted number ([`ScanMatchConfig::max_see_through_fraction`](super::ScanMatchConfig::max_see_through_fraction) of the valid returns).
         allowed: usize,
     },
     /// The matched pose lies too far from the seed to be trusted.
@@ -60,7 +60,7 @@ pub enum ScanRejection {
         /// Absolute yaw difference from the seed \[rad\].
         rotation_rad: f64,
     },
-    /// Gauss-Newton did not settle within [`ScanMatchConfig::max_iterations`].
+    /// Gauss-Newton did not settle within [`ScanMatchConfig::max_iterations`](super::ScanMatchConfig::max_iterations).
     NotConverged {
         /// Iterations run.
         iterations: usize,

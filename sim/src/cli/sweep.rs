@@ -33,7 +33,7 @@ pub struct SweepArgs {
     /// Skip the runs already recorded in DIR/runs/ (a torn last record is redone).
     #[arg(long)]
     pub resume: bool,
-    /// Also record each run's MCAP and .rrd under DIR/runs/<run>/.
+    /// Also record each run's MCAP and .rrd under `DIR/runs/<run>/`.
     #[arg(long)]
     pub record: bool,
     /// No progress bar.

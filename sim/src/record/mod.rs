@@ -41,7 +41,7 @@ pub const QUEUE_SPAN_S: f64 = QUEUE_BATCHES as f64 * BATCH_SPAN_S;
 /// Batches the queue to the writer thread holds before the run waits.
 pub const QUEUE_BATCHES: usize = 16;
 /// Simulated time one batch of snapshots spans at most, s (it also ends at
-/// [`BATCH_SNAPSHOTS`] snapshots).
+/// 32 snapshots).
 pub const BATCH_SPAN_S: f64 = 0.125;
 /// Identifies the settings document of [`RunSettings`].
 pub const SETTINGS_FORMAT: &str = "mrl-run-settings 1";

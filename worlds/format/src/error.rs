@@ -58,7 +58,7 @@ pub enum WorldError {
         limit_bytes: u64,
     },
     /// A FIFO or pipe that gave no bytes: nothing was writing to it when it was opened, or its
-    /// writer sent nothing for [`crate::source::PIPE_WAIT_S`].
+    /// writer sent nothing for 10 s.
     #[error("{file}: not read: {what}")]
     NothingToRead {
         /// The path that was read.

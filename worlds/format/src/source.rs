@@ -20,7 +20,7 @@ pub const PIPE_WAIT_S: f64 = 10.0;
 ///
 /// The file is opened non-blocking, so a FIFO with no writer does not block the open: it reads as
 /// empty and is refused with [`WorldError::NothingToRead`], as is a pipe whose writer stays silent
-/// for [`PIPE_WAIT_S`]. Pipes with a writer (`mrl check <(sed ... w.toml)`) read as usual.
+/// for `PIPE_WAIT_S` (10 s). Pipes with a writer (`mrl check <(sed ... w.toml)`) read as usual.
 pub fn read_file(path: &Path) -> Result<String, WorldError> {
     let file = path.display().to_string();
     let io = |source: std::io::Error| WorldError::Io {

@@ -228,7 +228,7 @@ fn results_columns(plan: &SweepPlan, index: &RecordIndex) -> Result<Vec<Column>,
 ///   values of the ok runs (mean, sample std, Student's t 95 % interval, median, 5th and
 ///   95th percentiles as numpy computes them);
 /// * `comparisons.csv`: per comparison and grid point it covers, the paired differences'
-///   statistics and verdict (see [`super::comparisons`]);
+///   statistics and verdict;
 /// * `timings.csv`: wall time, real-time factor, host and shard per recorded run;
 /// * `report.md`: the sweep, run counts, each claim and comparison per grid point, the failed
 ///   runs with their errors and commands;

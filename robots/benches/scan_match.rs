@@ -1,7 +1,8 @@
 //! Criterion bench of one scan-to-map match: a 667-beam, 240 deg scan (0.36 deg steps) against 20 wall
 //! segments, seeded 0.2 m / 10 deg off (the full gate schedule), and seeded as the closed loop does,
 //! about 1 cm off with the seed's covariance (`match_scan_near`); and the closed loop's case in
-//! rt_square_lrf's room (four box walls, 16 faces), where every beam returns. Needs `[[bench]] name =
+//! rt_square_lrf's room (four box walls, 16 faces), where every beam returns, for one scan
+//! matched over and over and for the scans of a moving robot in turn. Needs `[[bench]] name =
 //! "scan_match" harness = false` and criterion in the dev-dependencies of `robots`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -146,5 +147,39 @@ fn bench_scan_match_room(c: &mut Criterion) {
     );
 }
 
-criterion_group!(benches, bench_scan_match, bench_scan_match_room);
+/// The room case along a path, as a moving robot scans at 10 Hz: scans from 20 poses 2 cm and
+/// 0.2 deg apart, matched in turn by one matcher, so each match follows the previous scan's
+/// instead of repeating one scan (the matcher keeps what its searches found from scan to scan).
+fn bench_scan_match_room_moving(c: &mut Criterion) {
+    let walls = room();
+    let step = Vector3::new(0.02, 0.005, 0.2f64.to_radians());
+    let poses: Vec<Vector3<f64>> = (0..20)
+        .map(|k| Vector3::new(0.6, 0.9, 0.1) + k as f64 * step)
+        .collect();
+    let scans: Vec<Vec<Option<f64>>> = poses.iter().map(|p| scan_ranges(&walls, p)).collect();
+    let Ok(mut matcher) = ScanMatcher::new(ScanMatchConfig::default(), &walls) else {
+        return;
+    };
+    let offset = Vector3::new(0.008, -0.006, 0.3f64.to_radians());
+    let cov = Matrix3::from_diagonal(&Vector3::new(1e-4, 1e-4, 0.3f64.to_radians().powi(2)));
+    for (pose, ranges) in poses.iter().zip(&scans) {
+        let check = matcher.match_scan_near(&lrf_scan(ranges), &(pose + offset), &cov);
+        assert!(check.is_ok(), "the benched match must succeed: {check:?}");
+    }
+    let mut k = 0;
+    c.bench_function("scan_match_near_667_beams_room_moving", |b| {
+        b.iter(|| {
+            k = (k + 1) % poses.len();
+            let scan = lrf_scan(&scans[k]);
+            black_box(matcher.match_scan_near(black_box(&scan), &(poses[k] + offset), &cov))
+        })
+    });
+}
+
+criterion_group!(
+    benches,
+    bench_scan_match,
+    bench_scan_match_room,
+    bench_scan_match_room_moving
+);
 criterion_main!(benches);

@@ -29,7 +29,7 @@ mod segment_grid;
 #[cfg(test)]
 mod tests;
 
-use association::{Association, Normal, REASSOCIATE_GATE_FRACTION};
+use association::{Association, NearestRecord, NoiseSums, Normal, REASSOCIATE_GATE_FRACTION};
 pub use config::ScanMatchConfig;
 pub use outcome::{ScanMatch, ScanRejection};
 use see_through::RayConstants;
@@ -222,15 +222,11 @@ pub struct ScanMatcher {
     association: Association,
     /// Farthest point of the scan from the robot origin \[m\].
     farthest_m: f64,
-    /// The pose [`Self::segment_of_point`] and [`Self::margin_of_point`] refer to; `None` before
-    /// the first association of a scan.
-    records_pose: Option<Vector3<f64>>,
-    /// Scratch: the segment each point went to when last searched, [`NO_SEGMENT`] for an outlier.
-    segment_of_point: Vec<u32>,
-    /// Scratch: for each point, how much nearer than any other segment its segment was when last
-    /// searched, less twice its displacement from `records_pose` then \[m\]; for an outlier, the
-    /// gate then, less that displacement.
-    margin_of_point: Vec<f64>,
+    /// Scratch: the beam index of each point in `points_in_robot`.
+    point_beam: Vec<u32>,
+    /// What the last search for each beam's point found, kept across scans: it settles the
+    /// nearest segment of any later point near where it was made ([`NearestRecord`]).
+    records: Vec<NearestRecord>,
     /// Scratch: [`RayConstants`] of the segments the see-through test can count.
     ray_constants: Vec<RayConstants>,
     /// Scratch: each return's ray from the sensor in the world frame with its
@@ -288,9 +284,8 @@ impl ScanMatcher {
             beam_trig_key: None,
             association: Association::default(),
             farthest_m: 0.0,
-            records_pose: None,
-            segment_of_point: Vec::new(),
-            margin_of_point: Vec::new(),
+            point_beam: Vec::new(),
+            records: Vec::new(),
             ray_constants: Vec::new(),
             rays: Vec::new(),
             blocked: Vec::new(),
@@ -453,7 +448,8 @@ impl ScanMatcher {
         }
 
         if !converged {
-            sums = self.associate(&pose, cfg.final_gate_m, true);
+            // Only for the rejection's figures: a match that did not converge has no covariance.
+            sums = self.associate(&pose, cfg.final_gate_m, false);
         }
         let required = cfg
             .min_inliers
@@ -487,7 +483,8 @@ impl ScanMatcher {
         if !converged {
             return Err(reject(ScanRejection::NotConverged { iterations }));
         }
-        let Some(covariance) = sandwich_covariance(&sums, sigma0_sq, &prior_info) else {
+        let noise = self.noise_sums(&associated_at);
+        let Some(covariance) = sandwich_covariance(&sums, &noise, sigma0_sq, &prior_info) else {
             return Err(reject(ScanRejection::NotConverged { iterations }));
         };
         Ok(ScanMatch {
@@ -521,9 +518,12 @@ impl ScanMatcher {
         self.sensor_xy_in_robot = sensor_xy;
         self.sensor_yaw_in_robot = scan.sensor_in_robot.z;
         self.beams_ascending = scan.angle_increment_rad > 0.0;
-        self.records_pose = None;
         self.points_in_robot.clear();
         self.point_beam_rad.clear();
+        self.point_beam.clear();
+        if self.records.len() < scan.ranges_m.len() {
+            self.records.resize(scan.ranges_m.len(), NearestRecord::NONE);
+        }
         for (k, (range, &beam_trig)) in scan.ranges_m.iter().zip(&self.beam_trig).enumerate() {
             let Some(r) = self.config.usable_range(*range) else {
                 continue;
@@ -532,6 +532,7 @@ impl ScanMatcher {
                 .push(return_in_robot(sensor_xy, sensor_trig, r, beam_trig));
             self.point_beam_rad
                 .push(scan.first_angle_rad + k as f64 * scan.angle_increment_rad);
+            self.point_beam.push(u32::try_from(k).unwrap_or(u32::MAX));
         }
         self.farthest_m = farthest_m(&self.points_in_robot);
     }
@@ -580,16 +581,21 @@ fn return_in_robot(
 /// (`tests/scan_match.rs`). Along a corridor, where the walls constrain nothing, `H` and `M` are
 /// empty in that direction and both forms give the prior's variance, so the degenerate
 /// direction still reports its ignorance.
-fn sandwich_covariance(sums: &Normal, sigma0_sq: f64, prior_info: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+fn sandwich_covariance(
+    sums: &Normal,
+    noise: &NoiseSums,
+    sigma0_sq: f64,
+    prior_info: &Matrix3<f64>,
+) -> Option<Matrix3<f64>> {
     let dof = (sums.inliers - 3).max(1) as f64;
-    let expected = sigma0_sq * sums.sum_w_c2 * dof / sums.inliers.max(1) as f64;
+    let expected = sigma0_sq * noise.sum_w_c2 * dof / sums.inliers.max(1) as f64;
     let scale_sq = if expected > 0.0 {
         (sums.sum_w_r2 / expected).max(1.0)
     } else {
         1.0
     };
     let n_inv = (sums.h / sigma0_sq + prior_info).cholesky()?.inverse();
-    let middle = sums.noise * (scale_sq / sigma0_sq) + prior_info;
+    let middle = noise.noise * (scale_sq / sigma0_sq) + prior_info;
     let covariance = n_inv * middle * n_inv;
     let covariance = 0.5 * (covariance + covariance.transpose());
     covariance.iter().all(|v| v.is_finite()).then_some(covariance)

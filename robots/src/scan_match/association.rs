@@ -18,12 +18,16 @@ pub(super) struct Normal {
     pub(super) sum_w_r2: f64,
     /// `sum r^2`.
     pub(super) sum_r2: f64,
+}
+
+/// The noise sums of one association pass, for the match covariance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct NoiseSums {
     /// `sum w^2 c^2 J^T J`, `c` the cosine of the beam's incidence on its wall: with the range
     /// noise `sigma0` along the beam, `sigma0^2 c^2` is the variance of the point-to-wall
     /// residual, so `sigma0^2` times this is the noise in the Gauss-Newton gradient.
-    /// Only filled by [`ScanMatcher::associate`] with `noise`.
     pub(super) noise: Matrix3<f64>,
-    /// `sum w c^2` (with `noise`): the residuals' expected `sum w r^2`, over `sigma0^2`.
+    /// `sum w c^2`: the residuals' expected `sum w r^2`, over `sigma0^2`.
     pub(super) sum_w_c2: f64,
 }
 
@@ -36,8 +40,6 @@ impl Normal {
             inliers: 0,
             sum_w_r2: 0.0,
             sum_r2: 0.0,
-            noise: Matrix3::zeros(),
-            sum_w_c2: 0.0,
         }
     }
 }
@@ -109,71 +111,123 @@ pub(super) struct EndContact {
     w: f64,
 }
 
+/// An inlier of a pass that records its contacts: what the noise sums need of it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct InlierContact {
+    /// Index of the point in [`ScanMatcher::points_in_robot`].
+    point: usize,
+    /// Huber weight.
+    w: f64,
+    /// Unit gradient of the residual with respect to the world point.
+    gradient: Vector2<f64>,
+}
+
 /// The association of one pass with its Huber weights, held fixed while Gauss-Newton iterates on
-/// it: per segment the [`Moments`] of its points between the ends, and the points beyond an end.
+/// it: per segment the [`Moments`] of its points between the ends, and the points beyond an end;
+/// with `record`, every inlier's contact too, for [`ScanMatcher::noise_sums`].
 #[derive(Debug, Clone, Default, PartialEq)]
 pub(super) struct Association {
     moments: Vec<Moments>,
     ends: Vec<EndContact>,
+    contacts: Vec<InlierContact>,
 }
 
 /// [`ScanMatcher::match_from_gate`] associates the points afresh once the pose has moved, at the
 /// farthest point, by more than this fraction of the gate since the last association.
 pub(super) const REASSOCIATE_GATE_FRACTION: f64 = 0.25;
 
-/// [`ScanMatcher::segment_of_point`] of an outlier.
+/// What one nearest-segment search found at a world point, and how far from it that answer
+/// still holds: a property of the map alone, so it stays valid from one scan to the next.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct NearestRecord {
+    /// Where the search was made \[m, world frame\].
+    at: Vector2<f64>,
+    /// The segment found, [`NO_SEGMENT`] for none within the gate.
+    segment: u32,
+    /// With a segment: the nearest segment of every point closer than `sqrt(reach_sq)` to `at`
+    /// is this one, and nothing else is as near (negative: no such point) \[m^2\]. The margin
+    /// `m` of the search (the second nearest distance, or a lower bound of it, capped at the
+    /// gate, less the nearest) gives `reach = (m / 2 - PAD_M) / (1 + PAD)`: the nearest
+    /// distance grows and every other one shrinks by at most the displacement.
+    reach_sq: f64,
+    /// The gate of the search \[m\]: without a segment, no segment is nearer than this to `at`.
+    gate: f64,
+}
+
+impl NearestRecord {
+    /// A record that settles nothing.
+    pub(super) const NONE: Self = Self {
+        at: Vector2::new(0.0, 0.0),
+        segment: NO_SEGMENT,
+        reach_sq: -1.0,
+        gate: f64::NEG_INFINITY,
+    };
+
+    /// The record of a search at `q` that found `found` within `gate`, the other segments no
+    /// nearer than `sqrt(second_sq)`.
+    #[inline(always)]
+    fn new(q: &Vector2<f64>, found: &Option<(usize, Contact)>, second_sq: f64, gate: f64) -> Self {
+        match found {
+            Some((id, contact)) => {
+                let margin = second_sq.sqrt() - contact.residual.abs();
+                let reach = (0.5 * margin - PAD_M) / (1.0 + PAD);
+                Self {
+                    at: *q,
+                    segment: u32::try_from(*id).unwrap_or(NO_SEGMENT),
+                    reach_sq: if reach > 0.0 { reach * reach } else { -1.0 },
+                    gate,
+                }
+            }
+            None => Self {
+                at: *q,
+                segment: NO_SEGMENT,
+                reach_sq: -1.0,
+                gate,
+            },
+        }
+    }
+}
+
+/// Relative and absolute pads \[m\] of a displacement against rounding: far above the few ulps
+/// of the coordinates that distances are computed to, far below any gate.
+const PAD: f64 = 1e-9;
+const PAD_M: f64 = 1e-9;
+
+/// [`NearestRecord::segment`] of an outlier.
 pub(super) const NO_SEGMENT: u32 = u32::MAX;
 
 impl ScanMatcher {
     /// One association pass at `pose`: each point goes to its nearest segment if within `gate`,
-    /// with its Huber weight. Fills [`Self::association`] and returns the pass's sums, with the
-    /// normal equations at `pose` and, with `noise`, the noise sums of the covariance.
+    /// with its Huber weight. Fills [`Self::association`], with every inlier's contact if
+    /// `record`, and returns the pass's sums, with the normal equations at `pose`.
     ///
-    /// A point keeps the segment it went to in an earlier pass of this scan when no other segment
-    /// can have come nearer since: its margin (the distance to the second nearest segment, or a
-    /// lower bound of it, less the nearest) exceeds twice the distance any point can have moved
-    /// ([`Self::displacement_bound_m`]); an outlier stays one while no segment can have come
-    /// within the gate. The others are searched among the segments the grid lists near the
-    /// point, in index order; the unlisted ones are farther than the gate. Either way the pick
-    /// and every sum are those of a search over all segments.
-    pub(super) fn associate(&mut self, pose: &Vector3<f64>, gate: f64, noise: bool) -> Normal {
+    /// A point near where the last search for its beam was made (in this scan or an earlier
+    /// one) takes that search's answer when it must still hold ([`NearestRecord`]): the segment
+    /// found, if no other can have come as near, or none, if no segment can have come within the
+    /// gate. The others are searched among the segments the grid lists near the point, in index
+    /// order; the unlisted ones are farther than the gate. Either way the pick and every sum are
+    /// those of a search over all segments.
+    pub(super) fn associate(&mut self, pose: &Vector3<f64>, gate: f64, record: bool) -> Normal {
         #[cfg(test)]
         if self.reference {
-            return self.associate_reference(pose, gate, noise);
+            return self.associate_reference(pose, gate, record);
         }
-        let count = self.points_in_robot.len();
-        // How far any point can have moved since the pose the records refer to; `None`: they
-        // cannot help, search every point.
-        let moved_m = self
-            .records_pose
-            .map(|from| self.displacement_bound_m(&from, pose))
-            .filter(|m| *m < gate);
-        if moved_m.is_none() {
-            self.records_pose = Some(*pose);
-            self.segment_of_point.clear();
-            self.segment_of_point.resize(count, NO_SEGMENT);
-            self.margin_of_point.clear();
-            self.margin_of_point.resize(count, 0.0);
-        }
-        let moved = moved_m.unwrap_or(0.0);
         let mut association = std::mem::take(&mut self.association);
-        let mut segment_of_point = std::mem::take(&mut self.segment_of_point);
-        let mut margin_of_point = std::mem::take(&mut self.margin_of_point);
+        let mut records = std::mem::take(&mut self.records);
         let lookup = self.grid.lookup(gate);
-        let mut sums = self.associate_with(&mut association, pose, gate, noise, |i, q, gate_sq| {
-            let (Some(kept), Some(margin)) = (segment_of_point.get_mut(i), margin_of_point.get_mut(i)) else {
-                return None;
-            };
-            if moved_m.is_some() {
-                if *kept == NO_SEGMENT {
-                    if *margin - moved >= gate {
-                        return None;
-                    }
-                } else if 2.0 * moved < *margin {
-                    let id = *kept as usize;
-                    let (_, contact) = self.segments.get(id)?.closer_than(q, gate_sq)?;
-                    return Some((id, contact));
+        let mut sums = self.associate_with(&mut association, pose, gate, record, |i, q, gate_sq| {
+            let beam = *self.point_beam.get(i)? as usize;
+            let last = records.get_mut(beam)?;
+            let moved_sq = (q - last.at).norm_squared();
+            if last.segment == NO_SEGMENT {
+                let room = (last.gate - gate - PAD_M) / (1.0 + PAD);
+                if room > 0.0 && moved_sq < room * room {
+                    return None;
                 }
+            } else if moved_sq < last.reach_sq {
+                let id = last.segment as usize;
+                let (_, contact) = self.segments.get(id)?.closer_than(q, gate_sq)?;
+                return Some((id, contact));
             }
             let mut best_sq = gate_sq;
             let mut second_sq = gate_sq;
@@ -191,19 +245,11 @@ impl ScanMatcher {
                     None => second_sq = second_sq.min(s.line_distance_sq(q)),
                 }
             }
-            // The records refer to `records_pose`, which is `moved` from here.
-            (*kept, *margin) = match &best {
-                Some((id, contact)) => (
-                    *id as u32,
-                    second_sq.sqrt() - contact.residual.abs() - 2.0 * moved,
-                ),
-                None => (NO_SEGMENT, gate - moved),
-            };
+            *last = NearestRecord::new(q, &best, second_sq, gate);
             best
         });
         self.association = association;
-        self.segment_of_point = segment_of_point;
-        self.margin_of_point = margin_of_point;
+        self.records = records;
         (sums.h, sums.g) = self.normal_at(pose);
         sums
     }
@@ -224,19 +270,19 @@ impl ScanMatcher {
         association: &mut Association,
         pose: &Vector3<f64>,
         gate: f64,
-        noise: bool,
+        record: bool,
         mut nearest: impl FnMut(usize, &Vector2<f64>, f64) -> Option<(usize, Contact)>,
     ) -> Normal {
         let trig = pose.z.sin_cos();
         let t = pose.xy();
         let huber_k = self.config.huber_k_m;
         let gate_sq = gate * gate;
-        let sensor = self.sensor_xy_in_robot;
         association.moments.clear();
         association
             .moments
             .resize(self.segments.len(), Moments::default());
         association.ends.clear();
+        association.contacts.clear();
         // Consecutive beams mostly meet the same segment: their moments are summed here and
         // merged into the segment's when the segment changes.
         let (mut run_segment, mut run) = (usize::MAX, Moments::default());
@@ -273,23 +319,45 @@ impl ScanMatcher {
                 }),
                 (Some(_), None) => {}
             }
-            if noise {
-                // The beam in the world frame; the residual moves by cos(incidence) per metre
-                // of range error along it.
-                let u = contact.gradient;
-                let j = Vector3::new(u.x, u.y, u.x * -rp.y + u.y * rp.x);
-                let beam = rotate(trig, &(p - sensor));
-                let beam_sq = beam.norm_squared();
-                let c2 = if beam_sq > 0.0 {
-                    u.dot(&beam).powi(2) / beam_sq
-                } else {
-                    1.0
-                };
-                out.noise += (w * w * c2 * j) * j.transpose();
-                out.sum_w_c2 += w * c2;
+            if record {
+                association.contacts.push(InlierContact {
+                    point: i,
+                    w,
+                    gradient: contact.gradient,
+                });
             }
         }
         association.merge(run_segment, &run);
+        out
+    }
+
+    /// The noise sums of the covariance of [`Self::association`], recorded by a pass at `pose`
+    /// (empty for a pass that did not record its contacts).
+    pub(super) fn noise_sums(&self, pose: &Vector3<f64>) -> NoiseSums {
+        let trig = pose.z.sin_cos();
+        let mut out = NoiseSums {
+            noise: Matrix3::zeros(),
+            sum_w_c2: 0.0,
+        };
+        for c in &self.association.contacts {
+            let Some(p) = self.points_in_robot.get(c.point) else {
+                continue;
+            };
+            // The beam in the world frame; the residual moves by cos(incidence) per metre of
+            // range error along it.
+            let rp = rotate(trig, p);
+            let (u, w) = (c.gradient, c.w);
+            let j = Vector3::new(u.x, u.y, u.x * -rp.y + u.y * rp.x);
+            let beam = rotate(trig, &(p - self.sensor_xy_in_robot));
+            let beam_sq = beam.norm_squared();
+            let c2 = if beam_sq > 0.0 {
+                u.dot(&beam).powi(2) / beam_sq
+            } else {
+                1.0
+            };
+            out.noise += (w * w * c2 * j) * j.transpose();
+            out.sum_w_c2 += w * c2;
+        }
         out
     }
 

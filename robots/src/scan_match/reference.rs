@@ -27,6 +27,7 @@ impl ScanMatcher {
         self.beams_ascending = scan.angle_increment_rad > 0.0;
         self.points_in_robot.clear();
         self.point_beam_rad.clear();
+        self.point_beam.clear();
         for (k, range) in scan.ranges_m.iter().enumerate() {
             let Some(r) = self.config.usable_range(*range) else {
                 continue;
@@ -35,6 +36,7 @@ impl ScanMatcher {
             self.points_in_robot
                 .push(return_in_robot(sensor_xy, sensor_trig, r, beam_rad.sin_cos()));
             self.point_beam_rad.push(beam_rad);
+            self.point_beam.push(k as u32);
         }
         self.farthest_m = farthest_m(&self.points_in_robot);
     }
@@ -63,9 +65,9 @@ impl ScanMatcher {
     /// One association pass at `pose`: each point goes to its nearest segment if within `gate`,
     /// with its Huber weight, searching every segment for every point; fills the association and
     /// returns the pass's sums.
-    pub(super) fn associate_reference(&mut self, pose: &Vector3<f64>, gate: f64, noise: bool) -> Normal {
+    pub(super) fn associate_reference(&mut self, pose: &Vector3<f64>, gate: f64, record: bool) -> Normal {
         let mut association = std::mem::take(&mut self.association);
-        let mut sums = self.associate_with(&mut association, pose, gate, noise, |_, q, gate_sq| {
+        let mut sums = self.associate_with(&mut association, pose, gate, record, |_, q, gate_sq| {
             let mut best_sq = gate_sq;
             let mut best = None;
             for (index, s) in self.segments.iter().enumerate() {

@@ -215,6 +215,30 @@ proptest! {
         )?;
     }
 
+    /// A robot moving through the map: scans from poses `step` apart, each matched by the same
+    /// matchers, so the fast one settles most points from the records of earlier scans, agree
+    /// bit for bit with the reference.
+    #[test]
+    fn scan_sequences_are_bit_identical_to_brute_force(
+        case in case(),
+        step in (-0.06..0.06f64, -0.06..0.06f64, -0.05..0.05f64),
+    ) {
+        let walls = case.walls();
+        let (mut fast, mut reference) = pair(case.config(), &walls);
+        let step = Vector3::new(step.0, step.1, step.2);
+        let cov = Matrix3::from_diagonal(&Vector3::new(1e-4, 1e-4, 3e-5));
+        for k in 0..6 {
+            let truth = case.truth + k as f64 * step;
+            let ranges = ranges(&walls, &truth, &case.sensor, case.sigma_m, &mut SplitMix(case.noise_seed + k));
+            let scan = scan(&ranges, case.sensor);
+            let seed = truth + 0.05 * case.seed_offset;
+            same(
+                &fast.match_scan_near(&scan, &seed, &cov),
+                &reference.match_scan_near(&scan, &seed, &cov),
+            )?;
+        }
+    }
+
     /// One association pass (the association, its sums and normal equations), a second one
     /// nearby that reuses its picks, and the see-through count at any pose and gate agree bit for
     /// bit, including gates above the grid's largest level.
@@ -223,7 +247,7 @@ proptest! {
         case in case(),
         pose_offset in (-1.0..1.0f64, -1.0..1.0f64, -PI..PI),
         gate_m in 0.001..3.0f64,
-        noise in any::<bool>(),
+        record in any::<bool>(),
         nudge in (-0.05..0.05f64, -0.05..0.05f64, -0.02..0.02f64),
         shrink in 0.5..1.0f64,
     ) {
@@ -236,12 +260,13 @@ proptest! {
         same(&fast.points_in_robot, &reference.points_in_robot)?;
         same(&fast.point_beam_rad, &reference.point_beam_rad)?;
         let pose = case.truth + Vector3::new(pose_offset.0, pose_offset.1, pose_offset.2);
-        same(&fast.associate(&pose, gate_m, noise), &reference.associate(&pose, gate_m, noise))?;
+        same(&fast.associate(&pose, gate_m, record), &reference.associate(&pose, gate_m, record))?;
         same(&fast.association, &reference.association)?;
+        same(&fast.noise_sums(&pose), &reference.noise_sums(&pose))?;
         // A pass that reuses the first one's picks where they must hold.
         let nearby = pose + Vector3::new(nudge.0, nudge.1, nudge.2);
         let gate_m = gate_m * shrink;
-        same(&fast.associate(&nearby, gate_m, noise), &reference.associate(&nearby, gate_m, noise))?;
+        same(&fast.associate(&nearby, gate_m, record), &reference.associate(&nearby, gate_m, record))?;
         same(&fast.association, &reference.association)?;
         prop_assert_eq!(
             fast.count_see_through(&pose, gate_m),

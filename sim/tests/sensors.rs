@@ -3,7 +3,7 @@
 
 use nalgebra::{Vector2, Vector3};
 use rapier3d::prelude::{ColliderBuilder, RigidBodyBuilder, RigidBodyHandle, Vector};
-use robots::scan_match::{ScanMatchConfig, ScanMatcher};
+use robots::scan_match::{ScanMatchConfig, ScanMatcher, Segment};
 use sim::physics::{ChassisShape, Physics, PlanarState};
 use sim::rng::{self, SimRng};
 use sim::sensors::{Camera, CameraEvent, CameraOutcome, LaserScan, Lrf, SystematicErrors, wall_faces};
@@ -285,7 +285,40 @@ fn lrf_scan_equals_one_rapier_cast_ray_per_beam() {
     let query = physics
         .world
         .query_pipeline_with_filter(rapier3d::prelude::QueryFilter::default().exclude_rigid_body(robot));
-    let mut compared = 0;
+    // Each box in the scan plane as its centre, half extents and yaw in f64, from the
+    // collider's own (f32) pose.
+    let boxes: Vec<(Vector2<f64>, Vector2<f64>, f64)> = physics
+        .world
+        .colliders
+        .iter()
+        .filter_map(|(_, c)| {
+            let cuboid = c.shape().as_cuboid()?;
+            let aabb = c.compute_aabb();
+            let z = LrfSensor::default().mount_height_m as f32;
+            if aabb.mins.z > z || aabb.maxs.z < z {
+                return None;
+            }
+            let at = c.position();
+            let x_axis = at.rotation * Vector::X;
+            Some((
+                Vector2::new(f64::from(at.translation.x), f64::from(at.translation.y)),
+                Vector2::new(f64::from(cuboid.half_extents.x), f64::from(cuboid.half_extents.y)),
+                f64::from(x_axis.y).atan2(f64::from(x_axis.x)),
+            ))
+        })
+        .collect();
+    let faces: Vec<Segment> = boxes
+        .iter()
+        .flat_map(|&(centre, half, yaw)| Segment::box_faces(centre, half, yaw))
+        .collect();
+    let inside_a_box = |p: Vector2<f64>| {
+        boxes.iter().any(|&(centre, half, yaw)| {
+            let (s, c) = yaw.sin_cos();
+            let d = p - centre;
+            (c * d.x + s * d.y).abs() <= half.x && (-s * d.x + c * d.y).abs() <= half.y
+        })
+    };
+    let (mut compared, mut on_boxes) = (0, 0);
     for fov_deg in [240.0, 360.0] {
         let config = LrfSensor {
             fov_deg,
@@ -315,10 +348,30 @@ fn lrf_scan_equals_one_rapier_cast_ray_per_beam() {
                 let hit = query.cast_ray(&ray, config.max_range_m as f32, true);
                 let expected = hit.map(|(_, toi)| f64::from(toi));
                 // Parry casts on cylinders by GJK in f32, within about 1e-4 m; the scan solves
-                // the ray-circle problem exactly. Boxes go through the same parry routine.
-                let on_cylinder =
-                    hit.is_some_and(|(h, _)| physics.world.colliders[h].shape().as_cylinder().is_some());
-                let tolerance = if on_cylinder { 3e-4 } else { 1e-6 };
+                // the ray-circle problem exactly. On boxes parry's slab test in f32 is within a
+                // few 1e-6 m at these ranges (an f32 ulp at 4 m is 4.8e-7 m), and the scan's in
+                // f64 is exact: it is held to the f64 crossing of the box faces below.
+                let shape = |h: rapier3d::prelude::ColliderHandle| physics.world.colliders[h].shape();
+                let on_cylinder = hit.is_some_and(|(h, _)| shape(h).as_cylinder().is_some());
+                let on_box = hit.is_some_and(|(h, _)| shape(h).as_cuboid().is_some());
+                let tolerance = if on_cylinder { 3e-4 } else { 1e-5 };
+                if on_box {
+                    let dir = Vector2::new(a.cos(), a.sin());
+                    let exact = if inside_a_box(sensor.xy()) {
+                        0.0
+                    } else {
+                        faces
+                            .iter()
+                            .filter_map(|f| f.ray_hit(&sensor.xy(), &dir))
+                            .fold(f64::INFINITY, f64::min)
+                    };
+                    let g = got.unwrap_or(f64::NAN);
+                    assert!(
+                        (g - exact).abs() < 1e-9,
+                        "fov {fov_deg} {state:?} beam {k}: {g} vs the faces' {exact}"
+                    );
+                    on_boxes += 1;
+                }
                 match (got, expected) {
                     (Some(g), Some(e)) => assert!(
                         (g - e).abs() < tolerance,
@@ -332,6 +385,7 @@ fn lrf_scan_equals_one_rapier_cast_ray_per_beam() {
         }
     }
     assert!(compared > 5000, "{compared} hits compared");
+    assert!(on_boxes > 3000, "{on_boxes} box hits compared with the faces");
 }
 
 #[test]

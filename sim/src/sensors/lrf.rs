@@ -214,7 +214,8 @@ impl Lrf {
     /// distance plus `N(0, range_sigma_m^2)` noise (clamped at 0); any other beam has no return.
     ///
     /// The hits are Rapier's (parry's ray-shape test on each collider at its pose; upright
-    /// cylinders, the chassis, in closed form), but the scan is cast collider by collider rather
+    /// cylinders, the chassis, and boxes turned about the vertical only, the walls, in closed
+    /// form), but the scan is cast collider by collider rather
     /// than beam by beam: Rapier's broad phase gives the colliders whose bounding box meets the
     /// scan disc (the floor, whose top face is z = 0, is never among them), each collider's
     /// bounding box gives the fan of beams that can reach it, and only those beams are tested
@@ -353,6 +354,23 @@ enum Target<'a> {
         /// Radius (m).
         radius: f64,
     },
+    /// A box turned about the vertical only, crossing the scan plane (a wall): its rectangle in
+    /// the plane. Parry's ray-cuboid test is a slab test in the box frame, in f32; a horizontal
+    /// ray on such a box is the same slab test on the rectangle, done here in f64 without the
+    /// shape's dynamic dispatch and 3D pose (same result to f32 precision, see the equivalence
+    /// test).
+    Rectangle {
+        /// Centre minus sensor position, x (m).
+        dx: f64,
+        /// Centre minus sensor position, y (m).
+        dy: f64,
+        /// Cosine and sine of the box's yaw.
+        cos: f64,
+        sin: f64,
+        /// Half extents along the box's own x and y (m).
+        hx: f64,
+        hy: f64,
+    },
     /// Any other shape: parry's ray cast at the collider's pose.
     Shape(&'a Collider),
 }
@@ -370,6 +388,21 @@ impl<'a> Target<'a> {
                 dx: f64::from(at.translation.x) - sensor.x,
                 dy: f64::from(at.translation.y) - sensor.y,
                 radius: f64::from(cylinder.radius),
+            };
+        }
+        if let Some(cuboid) = collider.shape().as_cuboid()
+            && (at.rotation * Vector::Z).z.abs() > UPRIGHT_COS
+        {
+            let x_axis = at.rotation * Vector::X;
+            let yaw = f64::from(x_axis.y).atan2(f64::from(x_axis.x));
+            let (sin, cos) = yaw.sin_cos();
+            return Self::Rectangle {
+                dx: f64::from(at.translation.x) - sensor.x,
+                dy: f64::from(at.translation.y) - sensor.y,
+                cos,
+                sin,
+                hx: f64::from(cuboid.half_extents.x),
+                hy: f64::from(cuboid.half_extents.y),
             };
         }
         Self::Shape(collider)
@@ -393,6 +426,34 @@ impl<'a> Target<'a> {
                 }
                 let t = b - disc.sqrt();
                 (t <= max_m).then_some(t)
+            }
+            Self::Rectangle {
+                dx,
+                dy,
+                cos,
+                sin,
+                hx,
+                hy,
+            } => {
+                // The origin and the direction in the box frame (the origin is at -d from the centre).
+                let (ox, oy) = (-(cos * dx + sin * dy), sin * dx - cos * dy);
+                let (ux, uy) = (cos * dir.0 + sin * dir.1, -sin * dir.0 + cos * dir.1);
+                if ox.abs() <= hx && oy.abs() <= hy {
+                    return Some(0.0);
+                }
+                let (mut near, mut far) = (f64::NEG_INFINITY, f64::INFINITY);
+                for (o, u, h) in [(ox, ux, hx), (oy, uy, hy)] {
+                    if u == 0.0 {
+                        if o.abs() > h {
+                            return None;
+                        }
+                        continue;
+                    }
+                    let (t1, t2) = ((-h - o) / u, (h - o) / u);
+                    near = near.max(t1.min(t2));
+                    far = far.min(t1.max(t2));
+                }
+                (near <= far && near >= 0.0 && near <= max_m).then_some(near)
             }
             Self::Shape(collider) => {
                 let ray = Ray::new(origin, Vector::new(dir.0 as f32, dir.1 as f32, 0.0));

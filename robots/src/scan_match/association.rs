@@ -334,31 +334,42 @@ impl ScanMatcher {
     /// The noise sums of the covariance of [`Self::association`], recorded by a pass at `pose`
     /// (empty for a pass that did not record its contacts).
     pub(super) fn noise_sums(&self, pose: &Vector3<f64>) -> NoiseSums {
-        let trig = pose.z.sin_cos();
-        let mut out = NoiseSums {
-            noise: Matrix3::zeros(),
-            sum_w_c2: 0.0,
-        };
+        let (sin, cos) = pose.z.sin_cos();
+        // The upper triangle of `sum w^2 c^2 J J^T`, row by row.
+        let mut upper = [0.0; 6];
+        let mut sum_w_c2 = 0.0;
         for c in &self.association.contacts {
             let Some(p) = self.points_in_robot.get(c.point) else {
                 continue;
             };
-            // The beam in the world frame; the residual moves by cos(incidence) per metre of
-            // range error along it.
-            let rp = rotate(trig, p);
+            // In the robot frame: the gradient `R^T u`, the beam from the sensor; the residual
+            // moves by cos(incidence) per metre of range error along the beam. `J = [u, u x R p]`
+            // with `u x R p = R^T u x p`.
             let (u, w) = (c.gradient, c.w);
-            let j = Vector3::new(u.x, u.y, u.x * -rp.y + u.y * rp.x);
-            let beam = rotate(trig, &(p - self.sensor_xy_in_robot));
+            let u_r = Vector2::new(cos * u.x + sin * u.y, -sin * u.x + cos * u.y);
+            let beam = p - self.sensor_xy_in_robot;
             let beam_sq = beam.norm_squared();
             let c2 = if beam_sq > 0.0 {
-                u.dot(&beam).powi(2) / beam_sq
+                u_r.dot(&beam).powi(2) / beam_sq
             } else {
                 1.0
             };
-            out.noise += (w * w * c2 * j) * j.transpose();
-            out.sum_w_c2 += w * c2;
+            let j3 = u_r.y * p.x - u_r.x * p.y;
+            let a = w * w * c2;
+            let (ax, ay, a3) = (a * u.x, a * u.y, a * j3);
+            upper[0] += ax * u.x;
+            upper[1] += ax * u.y;
+            upper[2] += ax * j3;
+            upper[3] += ay * u.y;
+            upper[4] += ay * j3;
+            upper[5] += a3 * j3;
+            sum_w_c2 += w * c2;
         }
-        out
+        let [xx, xy, x3, yy, y3, z3] = upper;
+        NoiseSums {
+            noise: Matrix3::new(xx, xy, x3, xy, yy, y3, x3, y3, z3),
+            sum_w_c2,
+        }
     }
 
     /// The normal equations `(H, g) = (sum w J^T J, sum w J^T r)` of the point-to-segment residuals

@@ -449,7 +449,8 @@ impl<'a> Target<'a> {
                         }
                         continue;
                     }
-                    let (t1, t2) = ((-h - o) / u, (h - o) / u);
+                    let inv = 1.0 / u;
+                    let (t1, t2) = ((-h - o) * inv, (h - o) * inv);
                     near = near.max(t1.min(t2));
                     far = far.min(t1.max(t2));
                 }

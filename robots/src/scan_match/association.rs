@@ -196,6 +196,88 @@ const PAD_M: f64 = 1e-9;
 /// [`NearestRecord::segment`] of an outlier.
 pub(super) const NO_SEGMENT: u32 = u32::MAX;
 
+/// One association pass being summed: every pass, fast or reference, adds its inliers through
+/// [`Pass::add`], so all sum in the same order with the same arithmetic.
+pub(super) struct Pass {
+    association: Association,
+    out: Normal,
+    huber_k: f64,
+    record: bool,
+    /// Consecutive beams mostly meet the same segment: their moments are summed in `run` and
+    /// merged into the segment's when the segment changes.
+    run_segment: usize,
+    run: Moments,
+}
+
+impl Pass {
+    /// An empty pass over `segments` segments, reusing `association`'s buffers.
+    pub(super) fn start(mut association: Association, segments: usize, huber_k: f64, record: bool) -> Self {
+        association.moments.clear();
+        association.moments.resize(segments, Moments::default());
+        association.ends.clear();
+        association.contacts.clear();
+        Self {
+            association,
+            out: Normal::zeros(),
+            huber_k,
+            record,
+            run_segment: usize::MAX,
+            run: Moments::default(),
+        }
+    }
+
+    /// Adds point `i` (at `p` in the robot frame), associated with segment `index` where
+    /// `contact` says, with its Huber weight.
+    #[inline(always)]
+    pub(super) fn add(
+        &mut self,
+        i: usize,
+        p: &Vector2<f64>,
+        index: usize,
+        contact: &Contact,
+        segments: &[PreparedSegment],
+    ) {
+        let r = contact.residual;
+        let w = if r.abs() <= self.huber_k {
+            1.0
+        } else {
+            self.huber_k / r.abs()
+        };
+        self.out.inliers += 1;
+        self.out.sum_w_r2 += w * r * r;
+        self.out.sum_r2 += r * r;
+        match (contact.end, segments.get(index)) {
+            (None, _) => {
+                if index != self.run_segment {
+                    self.association.merge(self.run_segment, &self.run);
+                    (self.run_segment, self.run) = (index, Moments::default());
+                }
+                self.run.add(w, p);
+            }
+            (Some(end), Some(segment)) => self.association.ends.push(EndContact {
+                point: *p,
+                end,
+                normal: segment.normal,
+                w,
+            }),
+            (Some(_), None) => {}
+        }
+        if self.record {
+            self.association.contacts.push(InlierContact {
+                point: i,
+                w,
+                gradient: contact.gradient,
+            });
+        }
+    }
+
+    /// The association and the pass's sums (`h` and `g` left empty).
+    pub(super) fn finish(mut self) -> (Association, Normal) {
+        self.association.merge(self.run_segment, &self.run);
+        (self.association, self.out)
+    }
+}
+
 impl ScanMatcher {
     /// One association pass at `pose`: each point goes to its nearest segment if within `gate`,
     /// with its Huber weight. Fills [`Self::association`], with every inlier's contact if
@@ -212,42 +294,59 @@ impl ScanMatcher {
         if self.reference {
             return self.associate_reference(pose, gate, record);
         }
-        let mut association = std::mem::take(&mut self.association);
         let mut records = std::mem::take(&mut self.records);
+        let mut pass = Pass::start(
+            std::mem::take(&mut self.association),
+            self.segments.len(),
+            self.config.huber_k_m,
+            record,
+        );
         let lookup = self.grid.lookup(gate);
-        let mut sums = self.associate_with(&mut association, pose, gate, record, |i, q, gate_sq| {
-            let beam = *self.point_beam.get(i)? as usize;
-            let last = records.get_mut(beam)?;
+        let gate_sq = gate * gate;
+        let trig = pose.z.sin_cos();
+        let t = pose.xy();
+        let segments = &self.segments;
+        for (i, (p, &beam)) in self.points_in_robot.iter().zip(&self.point_beam).enumerate() {
+            let q = rotate(trig, p) + t;
+            let Some(last) = records.get_mut(beam as usize) else {
+                continue;
+            };
             let moved_sq = (q - last.at).norm_squared();
+            if last.segment != NO_SEGMENT && moved_sq < last.reach_sq {
+                let id = last.segment as usize;
+                if let Some((_, contact)) = segments.get(id).and_then(|s| s.closer_than(&q, gate_sq)) {
+                    pass.add(i, p, id, &contact, segments);
+                }
+                continue;
+            }
             if last.segment == NO_SEGMENT {
                 let room = (last.gate - gate - PAD_M) / (1.0 + PAD);
                 if room > 0.0 && moved_sq < room * room {
-                    return None;
+                    continue;
                 }
-            } else if moved_sq < last.reach_sq {
-                let id = last.segment as usize;
-                let (_, contact) = self.segments.get(id)?.closer_than(q, gate_sq)?;
-                return Some((id, contact));
             }
             let mut best_sq = gate_sq;
             let mut second_sq = gate_sq;
             let mut best = None;
-            for &id in lookup.near(q) {
-                let Some(s) = self.segments.get(id as usize) else {
+            for &id in lookup.near(&q) {
+                let Some(s) = segments.get(id as usize) else {
                     continue;
                 };
-                match s.closer_than(q, best_sq) {
+                match s.closer_than(&q, best_sq) {
                     Some((d_sq, contact)) => {
                         second_sq = second_sq.min(best_sq);
                         best_sq = d_sq;
                         best = Some((id as usize, contact));
                     }
-                    None => second_sq = second_sq.min(s.line_distance_sq(q)),
+                    None => second_sq = second_sq.min(s.line_distance_sq(&q)),
                 }
             }
-            *last = NearestRecord::new(q, &best, second_sq, gate);
-            best
-        });
+            *last = NearestRecord::new(&q, &best, second_sq, gate);
+            if let Some((id, contact)) = &best {
+                pass.add(i, p, *id, contact, segments);
+            }
+        }
+        let (association, mut sums) = pass.finish();
         self.association = association;
         self.records = records;
         (sums.h, sums.g) = self.normal_at(pose);
@@ -259,76 +358,6 @@ impl ScanMatcher {
     pub(super) fn displacement_bound_m(&self, from: &Vector3<f64>, to: &Vector3<f64>) -> f64 {
         let moved = (to.xy() - from.xy()).norm() + self.farthest_m * wrap_angle(to.z - from.z).abs();
         moved * (1.0 + 1e-9) + 1e-9
-    }
-
-    /// The association pass of [`Self::associate`] into `association`, with the nearest-segment
-    /// search given: `nearest(i, q, gate_sq)` is the index of the segment point `i`
-    /// (at `q` in the world) goes to within `sqrt(gate_sq)` and where `q` meets it, `None` for an
-    /// outlier. The returned sums leave `h` and `g` empty.
-    pub(super) fn associate_with(
-        &self,
-        association: &mut Association,
-        pose: &Vector3<f64>,
-        gate: f64,
-        record: bool,
-        mut nearest: impl FnMut(usize, &Vector2<f64>, f64) -> Option<(usize, Contact)>,
-    ) -> Normal {
-        let trig = pose.z.sin_cos();
-        let t = pose.xy();
-        let huber_k = self.config.huber_k_m;
-        let gate_sq = gate * gate;
-        association.moments.clear();
-        association
-            .moments
-            .resize(self.segments.len(), Moments::default());
-        association.ends.clear();
-        association.contacts.clear();
-        // Consecutive beams mostly meet the same segment: their moments are summed here and
-        // merged into the segment's when the segment changes.
-        let (mut run_segment, mut run) = (usize::MAX, Moments::default());
-        let mut out = Normal::zeros();
-        for (i, p) in self.points_in_robot.iter().enumerate() {
-            // Rotated point (world frame, relative to the robot origin) and world point.
-            let rp = rotate(trig, p);
-            let q = rp + t;
-            let Some((index, contact)) = nearest(i, &q, gate_sq) else {
-                continue;
-            };
-            let r = contact.residual;
-            let w = if r.abs() <= huber_k {
-                1.0
-            } else {
-                huber_k / r.abs()
-            };
-            out.inliers += 1;
-            out.sum_w_r2 += w * r * r;
-            out.sum_r2 += r * r;
-            match (contact.end, self.segments.get(index)) {
-                (None, _) => {
-                    if index != run_segment {
-                        association.merge(run_segment, &run);
-                        (run_segment, run) = (index, Moments::default());
-                    }
-                    run.add(w, p);
-                }
-                (Some(end), Some(segment)) => association.ends.push(EndContact {
-                    point: *p,
-                    end,
-                    normal: segment.normal,
-                    w,
-                }),
-                (Some(_), None) => {}
-            }
-            if record {
-                association.contacts.push(InlierContact {
-                    point: i,
-                    w,
-                    gradient: contact.gradient,
-                });
-            }
-        }
-        association.merge(run_segment, &run);
-        out
     }
 
     /// The noise sums of the covariance of [`Self::association`], recorded by a pass at `pose`

@@ -1,14 +1,15 @@
 //! The scan matcher's passes with the plainest searches, every segment for every beam: the
 //! reference that `tests.rs` holds the fast passes to, bit for bit. Both share what does not
-//! depend on the search (the beam geometry, the sums of [`ScanMatcher::associate_with`], the
+//! depend on the search (the beam geometry, the sums of a pass, [`Pass`], the
 //! Gauss-Newton iterations on the association); what the fast passes change (the cached beam
 //! angles, the grid, the ray screening) is written here in full.
 
+use super::association::{Association, Pass};
 use super::see_through::see_through_limit;
 use super::{
     Contact, LrfScan, Normal, ScanMatcher, Segment, end_gradient, farthest_m, return_in_robot, rotate,
 };
-use nalgebra::Vector3;
+use nalgebra::{Vector2, Vector3};
 
 impl ScanMatcher {
     /// Tests only: this matcher with the brute-force passes of this file.
@@ -110,5 +111,37 @@ impl ScanMatcher {
         self.association = association;
         (sums.h, sums.g) = self.normal_at(pose);
         sums
+    }
+
+    /// The association pass of [`Self::associate_reference`] into `association`, with the
+    /// nearest-segment search given: `nearest(i, q, gate_sq)` is the index of the segment point `i`
+    /// (at `q` in the world) goes to within `sqrt(gate_sq)` and where `q` meets it, `None` for an
+    /// outlier. The returned sums leave `h` and `g` empty.
+    fn associate_with(
+        &self,
+        association: &mut Association,
+        pose: &Vector3<f64>,
+        gate: f64,
+        record: bool,
+        mut nearest: impl FnMut(usize, &Vector2<f64>, f64) -> Option<(usize, Contact)>,
+    ) -> Normal {
+        let trig = pose.z.sin_cos();
+        let t = pose.xy();
+        let gate_sq = gate * gate;
+        let mut pass = Pass::start(
+            std::mem::take(association),
+            self.segments.len(),
+            self.config.huber_k_m,
+            record,
+        );
+        for (i, p) in self.points_in_robot.iter().enumerate() {
+            let q = rotate(trig, p) + t;
+            if let Some((index, contact)) = nearest(i, &q, gate_sq) {
+                pass.add(i, p, index, &contact, &self.segments);
+            }
+        }
+        let (done, out) = pass.finish();
+        *association = done;
+        out
     }
 }

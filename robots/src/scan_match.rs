@@ -229,8 +229,9 @@ pub struct ScanMatcher {
     records: Vec<NearestRecord>,
     /// Scratch: [`RayConstants`] of the segments the see-through test can count.
     ray_constants: Vec<RayConstants>,
-    /// Scratch: each return's ray from the sensor in the world frame, for the see-through test.
-    rays: Vec<Vector2<f64>>,
+    /// Scratch: each return's ray from the sensor in the world frame with its
+    /// [`see_through_limit`], for the see-through test.
+    rays: Vec<(Vector2<f64>, Option<f64>)>,
     /// Scratch: whether each return's ray is blocked, for the see-through test.
     blocked: Vec<bool>,
     /// Tests only: run the kept brute-force passes (`reference.rs`) instead.

@@ -20,8 +20,7 @@ pub(super) struct RayConstants {
 
 impl RayConstants {
     /// `false` only if [`Segment::ray_hit`] from the same origin along `dir` misses, or hits at a
-    /// ray parameter `t >= limit` (`0 < limit <= 1`); once `false` at a limit, it is `false` at
-    /// every smaller one. Decided from the signs and sizes of the
+    /// ray parameter `t >= limit` (`0 < limit <= 1`). Decided from the signs and sizes of the
     /// numerators and the denominator of `t` and `u`, without dividing; each test is exact in
     /// floating point: the quotient's sign, and `|n| > |d| x` giving `n / d >= x` after rounding
     /// (with a relative pad of 1e-12 over the rounding of `|d| x`).
@@ -142,7 +141,7 @@ impl ScanMatcher {
             let ray = pose.xy() + rotate(trig, p) - origin;
             reach = reach.max(ray.x.abs()).max(ray.y.abs());
             shortest_sq = shortest_sq.min(ray.norm_squared());
-            self.rays.push(ray);
+            self.rays.push((ray, see_through_limit(&ray, margin)));
         }
         self.ray_constants.clear();
         for (index, s) in self.segments.iter().enumerate() {
@@ -179,15 +178,13 @@ impl ScanMatcher {
                 let (Some(rays), Some(blocked)) = (rays.get(range.clone()), blocked.get_mut(range)) else {
                     return;
                 };
-                for (ray, blocked) in rays.iter().zip(blocked) {
-                    // `may_hit` at the return (t = 1) screens for it at any nearer limit; most
-                    // rays fail it, so their limit (a square root and a division) is never taken.
-                    if *blocked || (only_short && ray.norm_squared() >= near_sq) || !c.may_hit(ray, 1.0) {
-                        continue;
-                    }
-                    let Some(limit) = see_through_limit(ray, margin) else {
+                for ((ray, limit), blocked) in rays.iter().zip(blocked) {
+                    let Some(limit) = *limit else {
                         continue;
                     };
+                    if *blocked || (only_short && ray.norm_squared() >= near_sq) {
+                        continue;
+                    }
                     *blocked =
                         c.may_hit(ray, limit) && segment.ray_hit(&origin, ray).is_some_and(|t| t < limit);
                 }

@@ -208,6 +208,8 @@ pub struct ScanMatcher {
     points_in_robot: Vec<Vector2<f64>>,
     /// Scratch: the beam angle \[rad, sensor frame\] of each point in `points_in_robot`.
     point_beam_rad: Vec<f64>,
+    /// Scratch: the beam of each point in `points_in_robot`, in the robot frame.
+    point_rays: Vec<BeamRay>,
     /// `point_beam_rad` ascends (the scan's angle increment is positive).
     beams_ascending: bool,
     /// Sensor position in the robot frame of the scan in `points_in_robot`.
@@ -277,6 +279,7 @@ impl ScanMatcher {
             grid,
             points_in_robot: Vec::new(),
             point_beam_rad: Vec::new(),
+            point_rays: Vec::new(),
             beams_ascending: false,
             sensor_xy_in_robot: Vector2::zeros(),
             sensor_yaw_in_robot: 0.0,
@@ -520,6 +523,7 @@ impl ScanMatcher {
         self.beams_ascending = scan.angle_increment_rad > 0.0;
         self.points_in_robot.clear();
         self.point_beam_rad.clear();
+        self.point_rays.clear();
         self.point_beam.clear();
         if self.records.len() < scan.ranges_m.len() {
             self.records.resize(scan.ranges_m.len(), NearestRecord::NONE);
@@ -530,6 +534,7 @@ impl ScanMatcher {
             };
             self.points_in_robot
                 .push(return_in_robot(sensor_xy, sensor_trig, r, beam_trig));
+            self.point_rays.push(BeamRay::new(sensor_trig, r, beam_trig));
             self.point_beam_rad
                 .push(scan.first_angle_rad + k as f64 * scan.angle_increment_rad);
             self.point_beam.push(u32::try_from(k).unwrap_or(u32::MAX));
@@ -544,6 +549,27 @@ fn farthest_m(points: &[Vector2<f64>]) -> f64 {
         .iter()
         .fold(0.0, |a: f64, p| a.max(p.norm_squared()))
         .sqrt()
+}
+
+/// The beam of a return in the robot frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct BeamRay {
+    /// Unit direction of the beam in the robot frame.
+    dir: Vector2<f64>,
+    /// The return's range \[m\].
+    range_m: f64,
+}
+
+impl BeamRay {
+    /// The beam at range `r` \[m\] whose angle in the sensor frame has `(sin, cos)` `beam_trig`,
+    /// from a sensor turned by the angle whose `(sin, cos)` is `sensor_trig`.
+    #[inline(always)]
+    fn new(sensor_trig: (f64, f64), r: f64, (b_sin, b_cos): (f64, f64)) -> Self {
+        Self {
+            dir: rotate(sensor_trig, &Vector2::new(b_cos, b_sin)),
+            range_m: r,
+        }
+    }
 }
 
 /// `p` turned by the angle whose `(sin, cos)` is `trig`.

@@ -368,21 +368,16 @@ impl ScanMatcher {
         let mut upper = [0.0; 6];
         let mut sum_w_c2 = 0.0;
         for c in &self.association.contacts {
-            let Some(p) = self.points_in_robot.get(c.point) else {
+            let (Some(p), Some(beam)) = (self.points_in_robot.get(c.point), self.point_rays.get(c.point))
+            else {
                 continue;
             };
-            // In the robot frame: the gradient `R^T u`, the beam from the sensor; the residual
+            // In the robot frame: the gradient `R^T u`, the beam's unit direction; the residual
             // moves by cos(incidence) per metre of range error along the beam. `J = [u, u x R p]`
             // with `u x R p = R^T u x p`.
             let (u, w) = (c.gradient, c.w);
             let u_r = Vector2::new(cos * u.x + sin * u.y, -sin * u.x + cos * u.y);
-            let beam = p - self.sensor_xy_in_robot;
-            let beam_sq = beam.norm_squared();
-            let c2 = if beam_sq > 0.0 {
-                u_r.dot(&beam).powi(2) / beam_sq
-            } else {
-                1.0
-            };
+            let c2 = u_r.dot(&beam.dir).powi(2);
             let j3 = u_r.y * p.x - u_r.x * p.y;
             let a = w * w * c2;
             let (ax, ay, a3) = (a * u.x, a * u.y, a * j3);

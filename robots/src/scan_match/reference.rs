@@ -7,7 +7,8 @@
 use super::association::{Association, Pass};
 use super::see_through::see_through_limit;
 use super::{
-    Contact, LrfScan, Normal, ScanMatcher, Segment, end_gradient, farthest_m, return_in_robot, rotate,
+    BeamRay, Contact, LrfScan, Normal, ScanMatcher, Segment, end_gradient, farthest_m, return_in_robot,
+    rotate,
 };
 use nalgebra::{Vector2, Vector3};
 
@@ -28,6 +29,7 @@ impl ScanMatcher {
         self.beams_ascending = scan.angle_increment_rad > 0.0;
         self.points_in_robot.clear();
         self.point_beam_rad.clear();
+        self.point_rays.clear();
         self.point_beam.clear();
         for (k, range) in scan.ranges_m.iter().enumerate() {
             let Some(r) = self.config.usable_range(*range) else {
@@ -36,6 +38,8 @@ impl ScanMatcher {
             let beam_rad = scan.first_angle_rad + k as f64 * scan.angle_increment_rad;
             self.points_in_robot
                 .push(return_in_robot(sensor_xy, sensor_trig, r, beam_rad.sin_cos()));
+            self.point_rays
+                .push(BeamRay::new(sensor_trig, r, beam_rad.sin_cos()));
             self.point_beam_rad.push(beam_rad);
             self.point_beam.push(k as u32);
         }
@@ -48,9 +52,9 @@ impl ScanMatcher {
         let trig = pose.z.sin_cos();
         let origin = pose.xy() + rotate(trig, &self.sensor_xy_in_robot);
         let mut count = 0;
-        for p in &self.points_in_robot {
+        for (p, beam) in self.points_in_robot.iter().zip(&self.point_rays) {
             let ray = pose.xy() + rotate(trig, p) - origin;
-            let Some(limit) = see_through_limit(&ray, margin) else {
+            let Some(limit) = see_through_limit(beam.range_m, margin) else {
                 continue;
             };
             let blocked = self.segments.iter().any(|s| {

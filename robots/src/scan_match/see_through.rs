@@ -104,16 +104,15 @@ pub(super) fn for_beams_in_window(
     }
 }
 
-/// A wall crossing `ray` (from the sensor, `t = 1` at the return) at a ray parameter below this
-/// lies more than `margin` before the return; `None` for a ray no longer than `margin`, which the
-/// see-through test does not count.
+/// A wall crossing the ray of a return at `range` \[m\] (from the sensor, `t = 1` at the return)
+/// at a ray parameter below this lies more than `margin` before the return; `None` for a range no
+/// longer than `margin`, which the see-through test does not count.
 #[inline(always)]
-pub(super) fn see_through_limit(ray: &Vector2<f64>, margin: f64) -> Option<f64> {
-    let length = ray.norm();
-    if length <= margin {
+pub(super) fn see_through_limit(range: f64, margin: f64) -> Option<f64> {
+    if range <= margin {
         None
     } else {
-        Some(1.0 - margin / length)
+        Some(1.0 - margin / range)
     }
 }
 
@@ -137,11 +136,11 @@ impl ScanMatcher {
         self.rays.clear();
         let mut reach: f64 = 0.0;
         let mut shortest_sq = f64::INFINITY;
-        for p in &self.points_in_robot {
+        for (p, beam) in self.points_in_robot.iter().zip(&self.point_rays) {
             let ray = pose.xy() + rotate(trig, p) - origin;
             reach = reach.max(ray.x.abs()).max(ray.y.abs());
             shortest_sq = shortest_sq.min(ray.norm_squared());
-            self.rays.push((ray, see_through_limit(&ray, margin)));
+            self.rays.push((ray, see_through_limit(beam.range_m, margin)));
         }
         self.ray_constants.clear();
         for (index, s) in self.segments.iter().enumerate() {

@@ -259,6 +259,7 @@ proptest! {
         reference.collect_points(&scan);
         same(&fast.points_in_robot, &reference.points_in_robot)?;
         same(&fast.point_beam_rad, &reference.point_beam_rad)?;
+        same(&fast.point_rays, &reference.point_rays)?;
         let pose = case.truth + Vector3::new(pose_offset.0, pose_offset.1, pose_offset.2);
         same(&fast.associate(&pose, gate_m, record), &reference.associate(&pose, gate_m, record))?;
         same(&fast.association, &reference.association)?;

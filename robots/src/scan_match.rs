@@ -216,10 +216,11 @@ pub struct ScanMatcher {
     sensor_xy_in_robot: Vector2<f64>,
     /// Sensor yaw in the robot frame of the scan in `points_in_robot` \[rad\].
     sensor_yaw_in_robot: f64,
-    /// `(first_angle_rad + k * angle_increment_rad).sin_cos()` for beam `k`, for the scan geometry
-    /// `beam_trig_key` (the two angles' bits): scans of one scanner share it.
-    beam_trig: Vec<(f64, f64)>,
-    beam_trig_key: Option<(u64, u64)>,
+    /// Each beam's direction in the robot frame and angle in the sensor frame, for the scan
+    /// geometry `beams_key` (the bits of the first angle, the increment and the sensor's yaw in
+    /// the robot): scans of one mounted scanner share it.
+    beams: Vec<BeamGeometry>,
+    beams_key: Option<(u64, u64, u64)>,
     /// Scratch: the association Gauss-Newton iterates on.
     association: Association,
     /// Farthest point of the scan from the robot origin \[m\].
@@ -283,8 +284,8 @@ impl ScanMatcher {
             beams_ascending: false,
             sensor_xy_in_robot: Vector2::zeros(),
             sensor_yaw_in_robot: 0.0,
-            beam_trig: Vec::new(),
-            beam_trig_key: None,
+            beams: Vec::new(),
+            beams_key: None,
             association: Association::default(),
             farthest_m: 0.0,
             point_beam: Vec::new(),
@@ -507,16 +508,20 @@ impl ScanMatcher {
             self.collect_points_reference(scan);
             return;
         }
-        let key = (scan.first_angle_rad.to_bits(), scan.angle_increment_rad.to_bits());
-        if self.beam_trig_key != Some(key) {
-            self.beam_trig.clear();
-            self.beam_trig_key = Some(key);
-        }
-        for k in self.beam_trig.len()..scan.ranges_m.len() {
-            self.beam_trig
-                .push((scan.first_angle_rad + k as f64 * scan.angle_increment_rad).sin_cos());
+        let key = (
+            scan.first_angle_rad.to_bits(),
+            scan.angle_increment_rad.to_bits(),
+            scan.sensor_in_robot.z.to_bits(),
+        );
+        if self.beams_key != Some(key) {
+            self.beams.clear();
+            self.beams_key = Some(key);
         }
         let sensor_trig = scan.sensor_in_robot.z.sin_cos();
+        for k in self.beams.len()..scan.ranges_m.len() {
+            let beam_rad = scan.first_angle_rad + k as f64 * scan.angle_increment_rad;
+            self.beams.push(BeamGeometry::new(sensor_trig, beam_rad));
+        }
         let sensor_xy = scan.sensor_in_robot.xy();
         self.sensor_xy_in_robot = sensor_xy;
         self.sensor_yaw_in_robot = scan.sensor_in_robot.z;
@@ -528,15 +533,16 @@ impl ScanMatcher {
         if self.records.len() < scan.ranges_m.len() {
             self.records.resize(scan.ranges_m.len(), NearestRecord::NONE);
         }
-        for (k, (range, &beam_trig)) in scan.ranges_m.iter().zip(&self.beam_trig).enumerate() {
+        for (k, (range, beam)) in scan.ranges_m.iter().zip(&self.beams).enumerate() {
             let Some(r) = self.config.usable_range(*range) else {
                 continue;
             };
-            self.points_in_robot
-                .push(return_in_robot(sensor_xy, sensor_trig, r, beam_trig));
-            self.point_rays.push(BeamRay::new(sensor_trig, r, beam_trig));
-            self.point_beam_rad
-                .push(scan.first_angle_rad + k as f64 * scan.angle_increment_rad);
+            self.points_in_robot.push(sensor_xy + beam.dir * r);
+            self.point_rays.push(BeamRay {
+                dir: beam.dir,
+                range_m: r,
+            });
+            self.point_beam_rad.push(beam.rad);
             self.point_beam.push(u32::try_from(k).unwrap_or(u32::MAX));
         }
         self.farthest_m = farthest_m(&self.points_in_robot);
@@ -560,14 +566,23 @@ struct BeamRay {
     range_m: f64,
 }
 
-impl BeamRay {
-    /// The beam at range `r` \[m\] whose angle in the sensor frame has `(sin, cos)` `beam_trig`,
-    /// from a sensor turned by the angle whose `(sin, cos)` is `sensor_trig`.
-    #[inline(always)]
-    fn new(sensor_trig: (f64, f64), r: f64, (b_sin, b_cos): (f64, f64)) -> Self {
+/// One beam of a mounted scanner.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct BeamGeometry {
+    /// Unit direction of the beam in the robot frame.
+    dir: Vector2<f64>,
+    /// Angle of the beam in the sensor frame \[rad\].
+    rad: f64,
+}
+
+impl BeamGeometry {
+    /// The beam at `rad` in the sensor frame of a sensor turned by the angle whose `(sin, cos)`
+    /// is `sensor_trig` in the robot. A return at range `r` lies at `sensor_xy + r dir`.
+    fn new(sensor_trig: (f64, f64), rad: f64) -> Self {
+        let (sin, cos) = rad.sin_cos();
         Self {
-            dir: rotate(sensor_trig, &Vector2::new(b_cos, b_sin)),
-            range_m: r,
+            dir: rotate(sensor_trig, &Vector2::new(cos, sin)),
+            rad,
         }
     }
 }
@@ -576,19 +591,6 @@ impl BeamRay {
 #[inline(always)]
 fn rotate((sin, cos): (f64, f64), p: &Vector2<f64>) -> Vector2<f64> {
     Vector2::new(cos * p.x - sin * p.y, sin * p.x + cos * p.y)
-}
-
-/// The end point in the robot frame of a return at range `r` along a beam whose angle in the
-/// sensor frame has `(sin, cos)` `beam_trig`, from a sensor at `sensor_xy` turned by the angle
-/// whose `(sin, cos)` is `sensor_trig`.
-#[inline(always)]
-fn return_in_robot(
-    sensor_xy: Vector2<f64>,
-    sensor_trig: (f64, f64),
-    r: f64,
-    (b_sin, b_cos): (f64, f64),
-) -> Vector2<f64> {
-    sensor_xy + rotate(sensor_trig, &Vector2::new(r * b_cos, r * b_sin))
 }
 
 /// `Q_t^r` (Eq. 4.34) of the match: the covariance of the Gauss-Newton estimate itself, the

@@ -7,8 +7,7 @@
 use super::association::{Association, Pass};
 use super::see_through::see_through_limit;
 use super::{
-    BeamRay, Contact, LrfScan, Normal, ScanMatcher, Segment, end_gradient, farthest_m, return_in_robot,
-    rotate,
+    BeamGeometry, BeamRay, Contact, LrfScan, Normal, ScanMatcher, Segment, end_gradient, farthest_m, rotate,
 };
 use nalgebra::{Vector2, Vector3};
 
@@ -36,10 +35,12 @@ impl ScanMatcher {
                 continue;
             };
             let beam_rad = scan.first_angle_rad + k as f64 * scan.angle_increment_rad;
-            self.points_in_robot
-                .push(return_in_robot(sensor_xy, sensor_trig, r, beam_rad.sin_cos()));
-            self.point_rays
-                .push(BeamRay::new(sensor_trig, r, beam_rad.sin_cos()));
+            let beam = BeamGeometry::new(sensor_trig, beam_rad);
+            self.points_in_robot.push(sensor_xy + beam.dir * r);
+            self.point_rays.push(BeamRay {
+                dir: beam.dir,
+                range_m: r,
+            });
             self.point_beam_rad.push(beam_rad);
             self.point_beam.push(k as u32);
         }

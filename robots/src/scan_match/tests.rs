@@ -217,7 +217,8 @@ proptest! {
 
     /// A robot moving through the map: scans from poses `step` apart, each matched by the same
     /// matchers, so the fast one settles most points from the records of earlier scans, agree
-    /// bit for bit with the reference.
+    /// bit for bit with the reference; halfway the scanner is turned on its mount, which the
+    /// fast matcher's cached beam directions must follow.
     #[test]
     fn scan_sequences_are_bit_identical_to_brute_force(
         case in case(),
@@ -229,8 +230,9 @@ proptest! {
         let cov = Matrix3::from_diagonal(&Vector3::new(1e-4, 1e-4, 3e-5));
         for k in 0..6 {
             let truth = case.truth + k as f64 * step;
-            let ranges = ranges(&walls, &truth, &case.sensor, case.sigma_m, &mut SplitMix(case.noise_seed + k));
-            let scan = scan(&ranges, case.sensor);
+            let sensor = case.sensor + Vector3::new(0.0, 0.0, if k < 3 { 0.0 } else { 0.3 });
+            let ranges = ranges(&walls, &truth, &sensor, case.sigma_m, &mut SplitMix(case.noise_seed + k));
+            let scan = scan(&ranges, sensor);
             let seed = truth + 0.05 * case.seed_offset;
             same(
                 &fast.match_scan_near(&scan, &seed, &cov),

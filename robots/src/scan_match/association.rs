@@ -85,6 +85,7 @@ impl Moments {
 
 impl Association {
     /// Adds `run` to the moments of segment `index` (none for an index out of range).
+    #[inline(always)]
     fn merge(&mut self, index: usize, run: &Moments) {
         if let Some(m) = self.moments.get_mut(index) {
             m.w += run.w;
@@ -197,12 +198,19 @@ const PAD_M: f64 = 1e-9;
 pub(super) const NO_SEGMENT: u32 = u32::MAX;
 
 /// One association pass being summed: every pass, fast or reference, adds its inliers through
-/// [`Pass::add`], so all sum in the same order with the same arithmetic.
+/// [`Pass::add`] (or [`Pass::add_run`]) into its [`Running`] sums, so all sum in the same order
+/// with the same arithmetic.
 pub(super) struct Pass {
     association: Association,
-    out: Normal,
     huber_k: f64,
     record: bool,
+}
+
+/// The running sums of a [`Pass`], kept apart from it (a plain local of the caller's loop, so
+/// they can stay in registers).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Running {
+    out: Normal,
     /// Consecutive beams mostly meet the same segment: their moments are summed in `run` and
     /// merged into the segment's when the segment changes.
     run_segment: usize,
@@ -210,20 +218,30 @@ pub(super) struct Pass {
 }
 
 impl Pass {
-    /// An empty pass over `segments` segments, reusing `association`'s buffers.
-    pub(super) fn start(mut association: Association, segments: usize, huber_k: f64, record: bool) -> Self {
+    /// An empty pass over `segments` segments, reusing `association`'s buffers, and its sums.
+    pub(super) fn start(
+        mut association: Association,
+        segments: usize,
+        huber_k: f64,
+        record: bool,
+    ) -> (Self, Running) {
         association.moments.clear();
         association.moments.resize(segments, Moments::default());
         association.ends.clear();
         association.contacts.clear();
-        Self {
-            association,
+        let running = Running {
             out: Normal::zeros(),
-            huber_k,
-            record,
             run_segment: usize::MAX,
             run: Moments::default(),
-        }
+        };
+        (
+            Self {
+                association,
+                huber_k,
+                record,
+            },
+            running,
+        )
     }
 
     /// Adds point `i` (at `p` in the robot frame), associated with segment `index` where
@@ -231,29 +249,16 @@ impl Pass {
     #[inline(always)]
     pub(super) fn add(
         &mut self,
+        running: &mut Running,
         i: usize,
         p: &Vector2<f64>,
         index: usize,
         contact: &Contact,
         segments: &[PreparedSegment],
     ) {
-        let r = contact.residual;
-        let w = if r.abs() <= self.huber_k {
-            1.0
-        } else {
-            self.huber_k / r.abs()
-        };
-        self.out.inliers += 1;
-        self.out.sum_w_r2 += w * r * r;
-        self.out.sum_r2 += r * r;
+        let w = weigh(&mut running.out, self.huber_k, contact.residual);
         match (contact.end, segments.get(index)) {
-            (None, _) => {
-                if index != self.run_segment {
-                    self.association.merge(self.run_segment, &self.run);
-                    (self.run_segment, self.run) = (index, Moments::default());
-                }
-                self.run.add(w, p);
-            }
+            (None, _) => add_between(&mut self.association, running, index, w, p),
             (Some(end), Some(segment)) => self.association.ends.push(EndContact {
                 point: *p,
                 end,
@@ -271,11 +276,93 @@ impl Pass {
         }
     }
 
-    /// The association and the pass's sums (`h` and `g` left empty).
-    pub(super) fn finish(mut self) -> (Association, Normal) {
-        self.association.merge(self.run_segment, &self.run);
-        (self.association, self.out)
+    /// From point `start` on, adds the points whose beams' records settle them on segment `id`
+    /// (`s`) between its ends, each as [`Self::add`] adds it with the contact
+    /// [`PreparedSegment::closer_than`] gives, and drops those the records settle on `id` beyond
+    /// the gate (outliers). Returns the index of the first point it does not settle: a record
+    /// naming another segment or out of reach, or a point beyond an end of `s`. Points at `trig`
+    /// (`(sin, cos)` of the yaw) and `t`, as [`ScanMatcher::associate`] places them.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub(super) fn add_run(
+        &mut self,
+        running: &mut Running,
+        start: usize,
+        (id, s): (usize, &PreparedSegment),
+        (points, beams): (&[Vector2<f64>], &[u32]),
+        records: &[NearestRecord],
+        trig: (f64, f64),
+        t: &Vector2<f64>,
+        gate_sq: f64,
+    ) -> usize {
+        let settled = u32::try_from(id).unwrap_or(NO_SEGMENT);
+        let mut j = start;
+        while let (Some(p), Some(&beam)) = (points.get(j), beams.get(j)) {
+            let Some(last) = records.get(beam as usize) else {
+                break;
+            };
+            if last.segment != settled {
+                break;
+            }
+            let q = rotate(trig, p) + t;
+            let within_reach = (q - last.at).norm_squared() < last.reach_sq;
+            if !within_reach {
+                break;
+            }
+            let aq = q - s.start;
+            let line = s.normal.dot(&aq);
+            if line * line < gate_sq {
+                let along = s.dir.dot(&aq);
+                if along < 0.0 || along > s.length {
+                    break;
+                }
+                let w = weigh(&mut running.out, self.huber_k, line);
+                add_between(&mut self.association, running, id, w, p);
+                if self.record {
+                    self.association.contacts.push(InlierContact {
+                        point: j,
+                        w,
+                        gradient: s.normal,
+                    });
+                }
+            }
+            j += 1;
+        }
+        j
     }
+
+    /// The association and the pass's sums (`h` and `g` left empty).
+    pub(super) fn finish(mut self, running: Running) -> (Association, Normal) {
+        self.association.merge(running.run_segment, &running.run);
+        (self.association, running.out)
+    }
+}
+
+/// The Huber weight of an inlier with residual `r` for threshold `huber_k`, its residual
+/// counted into `out`.
+#[inline(always)]
+fn weigh(out: &mut Normal, huber_k: f64, r: f64) -> f64 {
+    let w = if r.abs() <= huber_k {
+        1.0
+    } else {
+        huber_k / r.abs()
+    };
+    out.inliers += 1;
+    out.sum_w_r2 += w * r * r;
+    out.sum_r2 += r * r;
+    w
+}
+
+/// Adds point `p` with weight `w` between the ends of segment `index` to the running moments
+/// `run` of segment `run_segment`, merging them into `association` first when the segment
+/// changes.
+#[inline(always)]
+fn add_between(association: &mut Association, running: &mut Running, index: usize, w: f64, p: &Vector2<f64>) {
+    if index != running.run_segment {
+        association.merge(running.run_segment, &running.run);
+        (running.run_segment, running.run) = (index, Moments::default());
+    }
+    running.run.add(w, p);
 }
 
 impl ScanMatcher {
@@ -288,14 +375,15 @@ impl ScanMatcher {
     /// found, if no other can have come as near, or none, if no segment can have come within the
     /// gate. The others are searched among the segments the grid lists near the point, in index
     /// order; the unlisted ones are farther than the gate. Either way the pick and every sum are
-    /// those of a search over all segments.
+    /// those of a search over all segments. Runs of consecutive points that their records settle
+    /// on one segment, between its ends, are added by [`Pass::add_run`] in one tight loop.
     pub(super) fn associate(&mut self, pose: &Vector3<f64>, gate: f64, record: bool) -> Normal {
         #[cfg(test)]
         if self.reference {
             return self.associate_reference(pose, gate, record);
         }
         let mut records = std::mem::take(&mut self.records);
-        let mut pass = Pass::start(
+        let (mut pass, mut running) = Pass::start(
             std::mem::take(&mut self.association),
             self.segments.len(),
             self.config.huber_k_m,
@@ -306,7 +394,29 @@ impl ScanMatcher {
         let trig = pose.z.sin_cos();
         let t = pose.xy();
         let segments = &self.segments;
-        for (i, (p, &beam)) in self.points_in_robot.iter().zip(&self.point_beam).enumerate() {
+        let (points, beams) = (&self.points_in_robot[..], &self.point_beam[..]);
+        let mut next = 0;
+        while let (Some(p), Some(&beam)) = (points.get(next), beams.get(next)) {
+            let i = next;
+            next += 1;
+            // Most beams in a row meet one segment and keep their records' answers: a run.
+            let named = records.get(beam as usize).map_or(NO_SEGMENT, |r| r.segment) as usize;
+            if let Some(s) = segments.get(named) {
+                let end = pass.add_run(
+                    &mut running,
+                    i,
+                    (named, s),
+                    (points, beams),
+                    &records,
+                    trig,
+                    &t,
+                    gate_sq,
+                );
+                if end > i {
+                    next = end;
+                    continue;
+                }
+            }
             let q = rotate(trig, p) + t;
             let Some(last) = records.get_mut(beam as usize) else {
                 continue;
@@ -315,7 +425,7 @@ impl ScanMatcher {
             if last.segment != NO_SEGMENT && moved_sq < last.reach_sq {
                 let id = last.segment as usize;
                 if let Some((_, contact)) = segments.get(id).and_then(|s| s.closer_than(&q, gate_sq)) {
-                    pass.add(i, p, id, &contact, segments);
+                    pass.add(&mut running, i, p, id, &contact, segments);
                 }
                 continue;
             }
@@ -343,10 +453,10 @@ impl ScanMatcher {
             }
             *last = NearestRecord::new(&q, &best, second_sq, gate);
             if let Some((id, contact)) = &best {
-                pass.add(i, p, *id, contact, segments);
+                pass.add(&mut running, i, p, *id, contact, segments);
             }
         }
-        let (association, mut sums) = pass.finish();
+        let (association, mut sums) = pass.finish(running);
         self.association = association;
         self.records = records;
         (sums.h, sums.g) = self.normal_at(pose);

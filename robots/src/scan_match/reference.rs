@@ -133,7 +133,7 @@ impl ScanMatcher {
         let trig = pose.z.sin_cos();
         let t = pose.xy();
         let gate_sq = gate * gate;
-        let mut pass = Pass::start(
+        let (mut pass, mut running) = Pass::start(
             std::mem::take(association),
             self.segments.len(),
             self.config.huber_k_m,
@@ -142,10 +142,10 @@ impl ScanMatcher {
         for (i, p) in self.points_in_robot.iter().enumerate() {
             let q = rotate(trig, p) + t;
             if let Some((index, contact)) = nearest(i, &q, gate_sq) {
-                pass.add(i, p, index, &contact, &self.segments);
+                pass.add(&mut running, i, p, index, &contact, &self.segments);
             }
         }
-        let (done, out) = pass.finish();
+        let (done, out) = pass.finish(running);
         *association = done;
         out
     }

@@ -223,8 +223,8 @@ pub struct ScanMatcher {
     beams_key: Option<(u64, u64, u64)>,
     /// Scratch: the association Gauss-Newton iterates on.
     association: Association,
-    /// Farthest point of the scan from the robot origin \[m\].
-    farthest_m: f64,
+    /// How far the points of the scan in `points_in_robot` reach.
+    extent: Extent,
     /// Scratch: the beam index of each point in `points_in_robot`.
     point_beam: Vec<u32>,
     /// What the last search for each beam's point found, kept across scans: it settles the
@@ -287,7 +287,7 @@ impl ScanMatcher {
             beams: Vec::new(),
             beams_key: None,
             association: Association::default(),
-            farthest_m: 0.0,
+            extent: Extent::default(),
             point_beam: Vec::new(),
             records: Vec::new(),
             ray_constants: Vec::new(),
@@ -342,7 +342,7 @@ impl ScanMatcher {
             .ranges_m
             .iter()
             .filter_map(|r| self.config.usable_range(*r))
-            .fold(0.0, |a: f64, r| a.max(r))
+            .fold(0.0, |a: f64, r| if r > a { r } else { a })
             + scan.sensor_in_robot.xy().norm();
         let reach = sigmas * ((vx + vy).sqrt() + r_max * vyaw.sqrt());
         let gate = reach.clamp(final_gate, initial_gate);
@@ -545,16 +545,43 @@ impl ScanMatcher {
             self.point_beam_rad.push(beam.rad);
             self.point_beam.push(u32::try_from(k).unwrap_or(u32::MAX));
         }
-        self.farthest_m = farthest_m(&self.points_in_robot);
+        self.extent = Extent::of(&self.points_in_robot, &self.point_rays);
     }
 }
 
-/// The largest distance of `points` from the origin \[m\].
-fn farthest_m(points: &[Vector2<f64>]) -> f64 {
-    points
-        .iter()
-        .fold(0.0, |a: f64, p| a.max(p.norm_squared()))
-        .sqrt()
+/// How far the points of a scan reach: from the robot origin, and along their beams.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Extent {
+    /// The largest distance of a point from the robot origin \[m\].
+    farthest_m: f64,
+    /// The shortest and the longest range \[m\] (`+inf` and 0 for no point).
+    shortest_range_m: f64,
+    longest_range_m: f64,
+}
+
+impl Extent {
+    /// The extent of `points` with their beams `rays` (finite, as the usable returns are).
+    ///
+    /// The extremes are taken by comparison rather than `f64::max`, whose NaN handling makes
+    /// each step of the fold wait for the previous one; on finite values both give the same.
+    fn of(points: &[Vector2<f64>], rays: &[BeamRay]) -> Self {
+        let mut farthest_sq: f64 = 0.0;
+        for p in points {
+            let d_sq = p.norm_squared();
+            farthest_sq = if d_sq > farthest_sq { d_sq } else { farthest_sq };
+        }
+        let (mut shortest, mut longest) = (f64::INFINITY, 0.0);
+        for ray in rays {
+            let r = ray.range_m;
+            shortest = if r < shortest { r } else { shortest };
+            longest = if r > longest { r } else { longest };
+        }
+        Self {
+            farthest_m: farthest_sq.sqrt(),
+            shortest_range_m: shortest,
+            longest_range_m: longest,
+        }
+    }
 }
 
 /// The beam of a return in the robot frame.

@@ -466,7 +466,7 @@ impl ScanMatcher {
     /// An upper bound \[m\] of how far any point of the scan moves between the poses `from` and
     /// `to`: the translation plus the rotation times the farthest point, padded over rounding.
     pub(super) fn displacement_bound_m(&self, from: &Vector3<f64>, to: &Vector3<f64>) -> f64 {
-        let moved = (to.xy() - from.xy()).norm() + self.farthest_m * wrap_angle(to.z - from.z).abs();
+        let moved = (to.xy() - from.xy()).norm() + self.extent.farthest_m * wrap_angle(to.z - from.z).abs();
         moved * (1.0 + 1e-9) + 1e-9
     }
 

@@ -7,7 +7,7 @@
 use super::association::{Association, Pass};
 use super::see_through::see_through_limit;
 use super::{
-    BeamGeometry, BeamRay, Contact, LrfScan, Normal, ScanMatcher, Segment, end_gradient, farthest_m, rotate,
+    BeamGeometry, BeamRay, Contact, Extent, LrfScan, Normal, ScanMatcher, Segment, end_gradient, rotate,
 };
 use nalgebra::{Vector2, Vector3};
 
@@ -44,7 +44,7 @@ impl ScanMatcher {
             self.point_beam_rad.push(beam_rad);
             self.point_beam.push(k as u32);
         }
-        self.farthest_m = farthest_m(&self.points_in_robot);
+        self.extent = Extent::of(&self.points_in_robot, &self.point_rays);
     }
 
     /// Number of returns whose beam, cast from the sensor at `pose`, crosses a wall more than `margin`

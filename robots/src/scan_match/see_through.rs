@@ -134,14 +134,19 @@ impl ScanMatcher {
         let trig = pose.z.sin_cos();
         let origin = pose.xy() + rotate(trig, &self.sensor_xy_in_robot);
         self.rays.clear();
-        let mut reach: f64 = 0.0;
-        let mut shortest_sq = f64::INFINITY;
         for (p, beam) in self.points_in_robot.iter().zip(&self.point_rays) {
             let ray = pose.xy() + rotate(trig, p) - origin;
-            reach = reach.max(ray.x.abs()).max(ray.y.abs());
-            shortest_sq = shortest_sq.min(ray.norm_squared());
             self.rays.push((ray, see_through_limit(beam.range_m, margin)));
         }
+        // A ray is `R (p - s)` with `p = s + r dir`: its length is the return's range `r`, to
+        // the rounding of the coordinates it was computed from, which the pads cover many times.
+        let rounding =
+            (pose.x.abs() + pose.y.abs() + self.extent.farthest_m + self.sensor_xy_in_robot.norm()) * 1e-12
+                + 1e-12;
+        // At least every ray's length, so at least every ray's largest coordinate.
+        let reach = self.extent.longest_range_m * (1.0 + 1e-9) + rounding;
+        // At most every ray's length.
+        let shortest = self.extent.shortest_range_m * (1.0 - 1e-9) - rounding;
         self.ray_constants.clear();
         for (index, s) in self.segments.iter().enumerate() {
             let e = s.end - s.start;
@@ -191,7 +196,7 @@ impl ScanMatcher {
             match c.beam_window(frame_rad).filter(|_| screen_by_angle) {
                 Some(window) => {
                     for_beams_in_window(point_beam_rad, window, |range| test(range, false));
-                    if shortest_sq < near_sq {
+                    if shortest < RayConstants::NEAR_M {
                         // Rays too short for their angle to be trusted: tried outside the window.
                         test(0..rays.len(), true);
                     }

@@ -312,7 +312,7 @@ impl ScanMatcher {
     /// estimate) and returns `p_i^r` with its covariance, or [`RobotsError::ScanRejected`] when the
     /// scan is empty, fits poorly, or lands too far from the seed.
     pub fn match_scan(&mut self, scan: &LrfScan<'_>, seed: &Vector3<f64>) -> Result<ScanMatch, RobotsError> {
-        self.match_from_gate(scan, seed, self.config.initial_gate_m)
+        self.match_from_gate(scan, seed, FirstGate::Initial).0
     }
 
     /// [`Self::match_scan`] for a seed whose uncertainty is known, `seed_cov` over (x, y, yaw) (a
@@ -328,32 +328,31 @@ impl ScanMatcher {
         seed: &Vector3<f64>,
         seed_cov: &Matrix3<f64>,
     ) -> Result<ScanMatch, RobotsError> {
-        let (sigmas, final_gate, initial_gate) = (
-            self.config.seed_gate_sigmas,
-            self.config.final_gate_m,
-            self.config.initial_gate_m,
-        );
         let (vx, vy, vyaw) = (seed_cov[(0, 0)], seed_cov[(1, 1)], seed_cov[(2, 2)]);
         if !(vx.is_finite() && vy.is_finite() && vyaw.is_finite()) || vx < 0.0 || vy < 0.0 || vyaw < 0.0 {
             return self.match_scan(scan, seed);
         }
-        // The farthest return from the robot origin, bounded by sensor offset + range.
-        let r_max = scan
-            .ranges_m
-            .iter()
-            .filter_map(|r| self.config.usable_range(*r))
-            .fold(0.0, |a: f64, r| if r > a { r } else { a })
-            + scan.sensor_in_robot.xy().norm();
-        let reach = sigmas * ((vx + vy).sqrt() + r_max * vyaw.sqrt());
-        let gate = reach.clamp(final_gate, initial_gate);
-        let first = self.match_from_gate(scan, seed, gate);
-        if first.is_err() && gate < initial_gate {
+        let (first, gate) = self.match_from_gate(scan, seed, FirstGate::Seeded { vx, vy, vyaw });
+        if first.is_err() && gate < self.config.initial_gate_m {
             return self.match_scan(scan, seed);
         }
         first
     }
 
-    /// The match with the association gate starting at `initial_gate`.
+    /// The first association gate \[m\] of a match of the scan in the scratch buffers.
+    fn first_gate(&self, first: FirstGate) -> f64 {
+        match first {
+            FirstGate::Initial => self.config.initial_gate_m,
+            FirstGate::Seeded { vx, vy, vyaw } => {
+                // The farthest return from the robot origin, bounded by sensor offset + range.
+                let r_max = self.extent.longest_range_m + self.sensor_xy_in_robot.norm();
+                let reach = self.config.seed_gate_sigmas * ((vx + vy).sqrt() + r_max * vyaw.sqrt());
+                reach.clamp(self.config.final_gate_m, self.config.initial_gate_m)
+            }
+        }
+    }
+
+    /// The match with the association gate starting where `first` says, and that first gate.
     ///
     /// Gauss-Newton on the Huber-weighted point-to-segment residuals with the seed prior, the gate
     /// shrinking by `gate_shrink` per iteration down to `final_gate_m`. An iteration solves the
@@ -369,17 +368,27 @@ impl ScanMatcher {
         &mut self,
         scan: &LrfScan<'_>,
         seed: &Vector3<f64>,
-        initial_gate: f64,
-    ) -> Result<ScanMatch, RobotsError> {
+        first: FirstGate,
+    ) -> (Result<ScanMatch, RobotsError>, f64) {
         let reject = |reason| RobotsError::ScanRejected { reason };
         if !seed.iter().all(|v| v.is_finite())
             || !scan.first_angle_rad.is_finite()
             || !scan.angle_increment_rad.is_finite()
             || !scan.sensor_in_robot.iter().all(|v| v.is_finite())
         {
-            return Err(reject(ScanRejection::NonFiniteInput));
+            return (
+                Err(reject(ScanRejection::NonFiniteInput)),
+                self.config.initial_gate_m,
+            );
         }
         self.collect_points(scan);
+        let initial_gate = self.first_gate(first);
+        (self.match_at_gate(seed, initial_gate), initial_gate)
+    }
+
+    /// [`Self::match_from_gate`] for the scan in the scratch buffers, from `initial_gate`.
+    fn match_at_gate(&mut self, seed: &Vector3<f64>, initial_gate: f64) -> Result<ScanMatch, RobotsError> {
+        let reject = |reason| RobotsError::ScanRejected { reason };
         // A copy, as the passes below borrow the matcher's scratch mutably.
         let cfg = &self.config.clone();
         let valid = self.points_in_robot.len();
@@ -533,11 +542,14 @@ impl ScanMatcher {
         if self.records.len() < scan.ranges_m.len() {
             self.records.resize(scan.ranges_m.len(), NearestRecord::NONE);
         }
+        let mut extent = ExtentSums::EMPTY;
         for (k, (range, beam)) in scan.ranges_m.iter().zip(&self.beams).enumerate() {
             let Some(r) = self.config.usable_range(*range) else {
                 continue;
             };
-            self.points_in_robot.push(sensor_xy + beam.dir * r);
+            let p = sensor_xy + beam.dir * r;
+            extent.add(&p, r);
+            self.points_in_robot.push(p);
             self.point_rays.push(BeamRay {
                 dir: beam.dir,
                 range_m: r,
@@ -545,8 +557,18 @@ impl ScanMatcher {
             self.point_beam_rad.push(beam.rad);
             self.point_beam.push(u32::try_from(k).unwrap_or(u32::MAX));
         }
-        self.extent = Extent::of(&self.points_in_robot, &self.point_rays);
+        self.extent = extent.finish();
     }
+}
+
+/// Where a match's association gate starts.
+#[derive(Debug, Clone, Copy)]
+enum FirstGate {
+    /// At `initial_gate_m`.
+    Initial,
+    /// At `seed_gate_sigmas` sigmas of the seed's variances in x, y and yaw
+    /// ([`ScanMatcher::match_scan_near`]).
+    Seeded { vx: f64, vy: f64, vyaw: f64 },
 }
 
 /// How far the points of a scan reach: from the robot origin, and along their beams.
@@ -559,27 +581,43 @@ struct Extent {
     longest_range_m: f64,
 }
 
-impl Extent {
-    /// The extent of `points` with their beams `rays` (finite, as the usable returns are).
-    ///
-    /// The extremes are taken by comparison rather than `f64::max`, whose NaN handling makes
-    /// each step of the fold wait for the previous one; on finite values both give the same.
-    fn of(points: &[Vector2<f64>], rays: &[BeamRay]) -> Self {
-        let mut farthest_sq: f64 = 0.0;
-        for p in points {
-            let d_sq = p.norm_squared();
-            farthest_sq = if d_sq > farthest_sq { d_sq } else { farthest_sq };
-        }
-        let (mut shortest, mut longest) = (f64::INFINITY, 0.0);
-        for ray in rays {
-            let r = ray.range_m;
-            shortest = if r < shortest { r } else { shortest };
-            longest = if r > longest { r } else { longest };
-        }
-        Self {
-            farthest_m: farthest_sq.sqrt(),
-            shortest_range_m: shortest,
-            longest_range_m: longest,
+/// An [`Extent`] being taken, point by point.
+///
+/// The extremes are kept by comparison rather than `f64::max`, whose NaN handling makes each
+/// step wait for the previous one; on the finite values of usable returns both give the same.
+#[derive(Debug, Clone, Copy)]
+struct ExtentSums {
+    farthest_sq: f64,
+    shortest: f64,
+    longest: f64,
+}
+
+impl ExtentSums {
+    /// No point yet.
+    const EMPTY: Self = Self {
+        farthest_sq: 0.0,
+        shortest: f64::INFINITY,
+        longest: 0.0,
+    };
+
+    /// Counts the point `p` \[m, robot frame\] of a return at range `r` \[m\].
+    #[inline(always)]
+    fn add(&mut self, p: &Vector2<f64>, r: f64) {
+        let d_sq = p.norm_squared();
+        self.farthest_sq = if d_sq > self.farthest_sq {
+            d_sq
+        } else {
+            self.farthest_sq
+        };
+        self.shortest = if r < self.shortest { r } else { self.shortest };
+        self.longest = if r > self.longest { r } else { self.longest };
+    }
+
+    fn finish(self) -> Extent {
+        Extent {
+            farthest_m: self.farthest_sq.sqrt(),
+            shortest_range_m: self.shortest,
+            longest_range_m: self.longest,
         }
     }
 }

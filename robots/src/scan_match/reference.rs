@@ -7,7 +7,7 @@
 use super::association::{Association, Pass};
 use super::see_through::see_through_limit;
 use super::{
-    BeamGeometry, BeamRay, Contact, Extent, LrfScan, Normal, ScanMatcher, Segment, end_gradient, rotate,
+    BeamGeometry, BeamRay, Contact, ExtentSums, LrfScan, Normal, ScanMatcher, Segment, end_gradient, rotate,
 };
 use nalgebra::{Vector2, Vector3};
 
@@ -30,13 +30,16 @@ impl ScanMatcher {
         self.point_beam_rad.clear();
         self.point_rays.clear();
         self.point_beam.clear();
+        let mut extent = ExtentSums::EMPTY;
         for (k, range) in scan.ranges_m.iter().enumerate() {
             let Some(r) = self.config.usable_range(*range) else {
                 continue;
             };
             let beam_rad = scan.first_angle_rad + k as f64 * scan.angle_increment_rad;
             let beam = BeamGeometry::new(sensor_trig, beam_rad);
-            self.points_in_robot.push(sensor_xy + beam.dir * r);
+            let p = sensor_xy + beam.dir * r;
+            extent.add(&p, r);
+            self.points_in_robot.push(p);
             self.point_rays.push(BeamRay {
                 dir: beam.dir,
                 range_m: r,
@@ -44,7 +47,7 @@ impl ScanMatcher {
             self.point_beam_rad.push(beam_rad);
             self.point_beam.push(k as u32);
         }
-        self.extent = Extent::of(&self.points_in_robot, &self.point_rays);
+        self.extent = extent.finish();
     }
 
     /// Number of returns whose beam, cast from the sensor at `pose`, crosses a wall more than `margin`

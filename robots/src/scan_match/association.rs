@@ -148,8 +148,10 @@ pub(super) struct NearestRecord {
     /// With a segment: the nearest segment of every point closer than `sqrt(reach_sq)` to `at`
     /// is this one, and nothing else is as near (negative: no such point) \[m^2\]. The margin
     /// `m` of the search (the second nearest distance, or a lower bound of it, capped at the
-    /// gate, less the nearest) gives `reach = (m / 2 - PAD_M) / (1 + PAD)`: the nearest
-    /// distance grows and every other one shrinks by at most the displacement.
+    /// gate, less the nearest) gives `reach = (m / 2 - PAD_M) (1 - 2 PAD)`, below
+    /// `(m / 2 - PAD_M) / (1 + PAD)` (a product rather than a division on every search's path):
+    /// the nearest distance grows and every other one shrinks by at most the
+    /// displacement.
     reach_sq: f64,
     /// The gate of the search \[m\]: without a segment, no segment is nearer than this to `at`.
     gate: f64,
@@ -171,7 +173,7 @@ impl NearestRecord {
         match found {
             Some((id, contact)) => {
                 let margin = second_sq.sqrt() - contact.residual.abs();
-                let reach = (0.5 * margin - PAD_M) / (1.0 + PAD);
+                let reach = (0.5 * margin - PAD_M) * SHRINK;
                 Self {
                     at: *q,
                     segment: u32::try_from(*id).unwrap_or(NO_SEGMENT),
@@ -193,6 +195,9 @@ impl NearestRecord {
 /// of the coordinates that distances are computed to, far below any gate.
 const PAD: f64 = 1e-9;
 const PAD_M: f64 = 1e-9;
+
+/// Below `1 / (1 + PAD)`, rounding included: a reach scaled by it stays within the padded one.
+const SHRINK: f64 = 1.0 - 2.0 * PAD;
 
 /// [`NearestRecord::segment`] of an outlier.
 pub(super) const NO_SEGMENT: u32 = u32::MAX;
@@ -430,7 +435,7 @@ impl ScanMatcher {
                 continue;
             }
             if last.segment == NO_SEGMENT {
-                let room = (last.gate - gate - PAD_M) / (1.0 + PAD);
+                let room = (last.gate - gate - PAD_M) * SHRINK;
                 if room > 0.0 && moved_sq < room * room {
                     continue;
                 }

@@ -205,7 +205,9 @@ impl<'a> NearLookup<'a> {
         if !(fx >= 0.0 && fx < self.nx && fy >= 0.0 && fy < self.ny) {
             return &[];
         }
-        let cell = fy as usize * grid.nx + fx as usize;
+        // Both in [0, MAX_CELLS), so truncating through u32 is exact, and cheaper than a float's
+        // saturating cast to usize (which x86-64 has no single instruction for).
+        let cell = fy as u32 as usize * grid.nx + fx as u32 as usize;
         match level.ranges.get(cell) {
             Some(&(start, end)) => level.ids.get(start as usize..end as usize).unwrap_or(&grid.all),
             None => &grid.all,

@@ -613,6 +613,7 @@ impl ExtentSums {
         self.longest = if r > self.longest { r } else { self.longest };
     }
 
+    /// The extent of the points counted.
     fn finish(self) -> Extent {
         Extent {
             farthest_m: self.farthest_sq.sqrt(),

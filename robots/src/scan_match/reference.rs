@@ -18,8 +18,11 @@ impl ScanMatcher {
         self
     }
 
-    /// Fills the scratch buffers with the valid beam end points in the robot frame, their beam
-    /// angles and the farthest point's distance.
+    /// Fills the scratch buffers with the valid beam end points in the robot frame, their beams
+    /// and the scan's extent, as [`ScanMatcher::collect_points`] does but with each beam built
+    /// afresh instead of taken from the per-scanner cache, which is what the comparison checks.
+    /// The loop repeats the fast one's pushes rather than sharing a helper with it: the shared
+    /// helper measured 2-3 % slower on the seeded bench match.
     pub(super) fn collect_points_reference(&mut self, scan: &LrfScan<'_>) {
         let sensor_trig = scan.sensor_in_robot.z.sin_cos();
         let sensor_xy = scan.sensor_in_robot.xy();

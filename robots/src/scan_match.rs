@@ -206,11 +206,10 @@ pub struct ScanMatcher {
     grid: SegmentGrid,
     /// Scratch: valid beam end points in the robot frame.
     points_in_robot: Vec<Vector2<f64>>,
-    /// Scratch: the beam angle \[rad, sensor frame\] of each point in `points_in_robot`.
-    point_beam_rad: Vec<f64>,
-    /// Scratch: the beam of each point in `points_in_robot`, in the robot frame.
-    point_rays: Vec<BeamRay>,
-    /// `point_beam_rad` ascends (the scan's angle increment is positive).
+    /// Scratch: the range \[m\] of each point in `points_in_robot`.
+    point_range_m: Vec<f64>,
+    /// The beam angles of the points in `points_in_robot` ascend (the scan's angle increment is
+    /// positive).
     beams_ascending: bool,
     /// Sensor position in the robot frame of the scan in `points_in_robot`.
     sensor_xy_in_robot: Vector2<f64>,
@@ -225,16 +224,17 @@ pub struct ScanMatcher {
     association: Association,
     /// How far the points of the scan in `points_in_robot` reach.
     extent: Extent,
-    /// Scratch: the beam index of each point in `points_in_robot`.
+    /// Scratch: the beam index of each point in `points_in_robot`, into `beams`.
     point_beam: Vec<u32>,
     /// What the last search for each beam's point found, kept across scans: it settles the
     /// nearest segment of any later point near where it was made ([`NearestRecord`]).
     records: Vec<NearestRecord>,
     /// Scratch: [`RayConstants`] of the segments the see-through test can count.
     ray_constants: Vec<RayConstants>,
-    /// Scratch: each return's ray from the sensor in the world frame with its
-    /// [`see_through_limit`], for the see-through test.
-    rays: Vec<(Vector2<f64>, Option<f64>)>,
+    /// Scratch: each return's ray from the sensor in the world frame, for the see-through test.
+    rays: Vec<Vector2<f64>>,
+    /// Scratch: each return's [`see_through::see_through_limit`], for the see-through test.
+    ray_limits: Vec<f64>,
     /// Scratch: whether each return's ray is blocked, for the see-through test.
     blocked: Vec<bool>,
     /// Tests only: run the kept brute-force passes (`reference.rs`) instead.
@@ -279,8 +279,7 @@ impl ScanMatcher {
             segments,
             grid,
             points_in_robot: Vec::new(),
-            point_beam_rad: Vec::new(),
-            point_rays: Vec::new(),
+            point_range_m: Vec::new(),
             beams_ascending: false,
             sensor_xy_in_robot: Vector2::zeros(),
             sensor_yaw_in_robot: 0.0,
@@ -292,6 +291,7 @@ impl ScanMatcher {
             records: Vec::new(),
             ray_constants: Vec::new(),
             rays: Vec::new(),
+            ray_limits: Vec::new(),
             blocked: Vec::new(),
             #[cfg(test)]
             reference: false,
@@ -509,8 +509,8 @@ impl ScanMatcher {
         })
     }
 
-    /// Fills the scratch buffers with the valid beam end points in the robot frame and their beam
-    /// angles.
+    /// Fills the scratch buffers with the valid beam end points in the robot frame, their ranges
+    /// and their beams' indices into the per-scanner beam cache.
     fn collect_points(&mut self, scan: &LrfScan<'_>) {
         #[cfg(test)]
         if self.reference {
@@ -536,8 +536,7 @@ impl ScanMatcher {
         self.sensor_yaw_in_robot = scan.sensor_in_robot.z;
         self.beams_ascending = scan.angle_increment_rad > 0.0;
         self.points_in_robot.clear();
-        self.point_beam_rad.clear();
-        self.point_rays.clear();
+        self.point_range_m.clear();
         self.point_beam.clear();
         if self.records.len() < scan.ranges_m.len() {
             self.records.resize(scan.ranges_m.len(), NearestRecord::NONE);
@@ -550,11 +549,7 @@ impl ScanMatcher {
             let p = sensor_xy + beam.dir * r;
             extent.add(&p, r);
             self.points_in_robot.push(p);
-            self.point_rays.push(BeamRay {
-                dir: beam.dir,
-                range_m: r,
-            });
-            self.point_beam_rad.push(beam.rad);
+            self.point_range_m.push(r);
             self.point_beam.push(u32::try_from(k).unwrap_or(u32::MAX));
         }
         self.extent = extent.finish();
@@ -621,15 +616,6 @@ impl ExtentSums {
             longest_range_m: self.longest,
         }
     }
-}
-
-/// The beam of a return in the robot frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct BeamRay {
-    /// Unit direction of the beam in the robot frame.
-    dir: Vector2<f64>,
-    /// The return's range \[m\].
-    range_m: f64,
 }
 
 /// One beam of a mounted scanner.

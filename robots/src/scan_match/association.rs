@@ -287,8 +287,12 @@ impl Pass {
     /// the gate (outliers). Returns the index of the first point it does not settle: a record
     /// naming another segment or out of reach, or a point beyond an end of `s`. Points at `trig`
     /// (`(sin, cos)` of the yaw) and `t`, as [`ScanMatcher::associate`] places them.
+    ///
+    /// Kept out of line, and called only where the record settles the run's first point, so that
+    /// its loop has the registers to itself: inlined into `associate`, the running sums spilled
+    /// to the stack on every point.
     #[allow(clippy::too_many_arguments)]
-    #[inline(always)]
+    #[inline(never)]
     pub(super) fn add_run(
         &mut self,
         running: &mut Running,
@@ -404,13 +408,21 @@ impl ScanMatcher {
         while let (Some(p), Some(&beam)) = (points.get(next), beams.get(next)) {
             let i = next;
             next += 1;
-            // Most beams in a row meet one segment and keep their records' answers: a run.
-            let named = records.get(beam as usize).map_or(NO_SEGMENT, |r| r.segment) as usize;
-            if let Some(s) = segments.get(named) {
+            let q = rotate(trig, p) + t;
+            let Some(last) = records.get(beam as usize) else {
+                continue;
+            };
+            let moved_sq = (q - last.at).norm_squared();
+            if last.segment != NO_SEGMENT && moved_sq < last.reach_sq {
+                let id = last.segment as usize;
+                let Some(s) = segments.get(id) else {
+                    continue;
+                };
+                // Most beams in a row meet one segment and keep their records' answers: a run.
                 let end = pass.add_run(
                     &mut running,
                     i,
-                    (named, s),
+                    (id, s),
                     (points, beams),
                     &records,
                     trig,
@@ -419,21 +431,14 @@ impl ScanMatcher {
                 );
                 if end > i {
                     next = end;
-                    continue;
-                }
-            }
-            let q = rotate(trig, p) + t;
-            let Some(last) = records.get_mut(beam as usize) else {
-                continue;
-            };
-            let moved_sq = (q - last.at).norm_squared();
-            if last.segment != NO_SEGMENT && moved_sq < last.reach_sq {
-                let id = last.segment as usize;
-                if let Some((_, contact)) = segments.get(id).and_then(|s| s.closer_than(&q, gate_sq)) {
+                } else if let Some((_, contact)) = s.closer_than(&q, gate_sq) {
                     pass.add(&mut running, i, p, id, &contact, segments);
                 }
                 continue;
             }
+            let Some(last) = records.get_mut(beam as usize) else {
+                continue;
+            };
             if last.segment == NO_SEGMENT {
                 let room = (last.gate - gate - PAD_M) * SHRINK;
                 if room > 0.0 && moved_sq < room * room {
@@ -483,8 +488,11 @@ impl ScanMatcher {
         let mut upper = [0.0; 6];
         let mut sum_w_c2 = 0.0;
         for c in &self.association.contacts {
-            let (Some(p), Some(beam)) = (self.points_in_robot.get(c.point), self.point_rays.get(c.point))
-            else {
+            let beam = self
+                .point_beam
+                .get(c.point)
+                .and_then(|&k| self.beams.get(k as usize));
+            let (Some(p), Some(beam)) = (self.points_in_robot.get(c.point), beam) else {
                 continue;
             };
             // In the robot frame: the gradient `R^T u`, the beam's unit direction; the residual

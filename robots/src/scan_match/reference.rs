@@ -5,10 +5,7 @@
 //! angles, the grid, the ray screening) is written here in full.
 
 use super::association::{Association, Pass};
-use super::see_through::see_through_limit;
-use super::{
-    BeamGeometry, BeamRay, Contact, ExtentSums, LrfScan, Normal, ScanMatcher, Segment, end_gradient, rotate,
-};
+use super::{BeamGeometry, Contact, ExtentSums, LrfScan, Normal, ScanMatcher, Segment, end_gradient, rotate};
 use nalgebra::{Vector2, Vector3};
 
 impl ScanMatcher {
@@ -18,36 +15,34 @@ impl ScanMatcher {
         self
     }
 
-    /// Fills the scratch buffers with the valid beam end points in the robot frame, their beams
-    /// and the scan's extent, as [`ScanMatcher::collect_points`] does but with each beam built
-    /// afresh instead of taken from the per-scanner cache, which is what the comparison checks.
-    /// The loop repeats the fast one's pushes rather than sharing a helper with it: the shared
-    /// helper measured 2-3 % slower on the seeded bench match.
+    /// Fills the scratch buffers with the valid beam end points in the robot frame, their ranges
+    /// and beams, and the scan's extent, as [`ScanMatcher::collect_points`] does but with every
+    /// beam built afresh for this scan instead of kept in the per-scanner cache, which is what the
+    /// comparison checks. The loop repeats the fast one's pushes rather than sharing a helper
+    /// with it: the shared helper measured 2-3 % slower on the seeded bench match.
     pub(super) fn collect_points_reference(&mut self, scan: &LrfScan<'_>) {
         let sensor_trig = scan.sensor_in_robot.z.sin_cos();
         let sensor_xy = scan.sensor_in_robot.xy();
         self.sensor_xy_in_robot = sensor_xy;
         self.sensor_yaw_in_robot = scan.sensor_in_robot.z;
         self.beams_ascending = scan.angle_increment_rad > 0.0;
+        self.beams.clear();
+        self.beams_key = None;
         self.points_in_robot.clear();
-        self.point_beam_rad.clear();
-        self.point_rays.clear();
+        self.point_range_m.clear();
         self.point_beam.clear();
         let mut extent = ExtentSums::EMPTY;
         for (k, range) in scan.ranges_m.iter().enumerate() {
+            let beam_rad = scan.first_angle_rad + k as f64 * scan.angle_increment_rad;
+            let beam = BeamGeometry::new(sensor_trig, beam_rad);
+            self.beams.push(beam);
             let Some(r) = self.config.usable_range(*range) else {
                 continue;
             };
-            let beam_rad = scan.first_angle_rad + k as f64 * scan.angle_increment_rad;
-            let beam = BeamGeometry::new(sensor_trig, beam_rad);
             let p = sensor_xy + beam.dir * r;
             extent.add(&p, r);
             self.points_in_robot.push(p);
-            self.point_rays.push(BeamRay {
-                dir: beam.dir,
-                range_m: r,
-            });
-            self.point_beam_rad.push(beam_rad);
+            self.point_range_m.push(r);
             self.point_beam.push(k as u32);
         }
         self.extent = extent.finish();
@@ -59,11 +54,12 @@ impl ScanMatcher {
         let trig = pose.z.sin_cos();
         let origin = pose.xy() + rotate(trig, &self.sensor_xy_in_robot);
         let mut count = 0;
-        for (p, beam) in self.points_in_robot.iter().zip(&self.point_rays) {
+        for (p, range) in self.points_in_robot.iter().zip(&self.point_range_m) {
             let ray = pose.xy() + rotate(trig, p) - origin;
-            let Some(limit) = see_through_limit(beam.range_m, margin) else {
+            if *range <= margin {
                 continue;
-            };
+            }
+            let limit = 1.0 - margin / range;
             let blocked = self.segments.iter().any(|s| {
                 Segment::new(s.start, s.end)
                     .ray_hit(&origin, &ray)

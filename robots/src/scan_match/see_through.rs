@@ -20,10 +20,11 @@ pub(super) struct RayConstants {
 
 impl RayConstants {
     /// `false` only if [`Segment::ray_hit`] from the same origin along `dir` misses, or hits at a
-    /// ray parameter `t >= limit` (`0 < limit <= 1`). Decided from the signs and sizes of the
-    /// numerators and the denominator of `t` and `u`, without dividing; each test is exact in
-    /// floating point: the quotient's sign, and `|n| > |d| x` giving `n / d >= x` after rounding
-    /// (with a relative pad of 1e-12 over the rounding of `|d| x`).
+    /// ray parameter `t >= limit` (`0 <= limit <= 1`; with a limit of 0, always `false`). Decided
+    /// from the signs and sizes of the numerators and the denominator of `t` and `u`, without
+    /// dividing; each test is exact in floating point: the quotient's sign, and `|n| > |d| x`
+    /// giving `n / d >= x` after rounding (with a relative pad of 1e-12 over the rounding of
+    /// `|d| x`).
     #[inline(always)]
     fn may_hit(&self, dir: &Vector2<f64>, limit: f64) -> bool {
         let denom = dir.x * self.e.y - dir.y * self.e.x;
@@ -76,44 +77,45 @@ impl RayConstants {
     const FAR_M: f64 = 1e4;
 }
 
-/// Calls `visit` with the index ranges of the ascending `beams_rad` that lie in `window` =
-/// `(low, high)` \[rad\] modulo `2 pi`; with the whole range when the window repeats more often
-/// than a scan can span.
+/// Calls `visit` with the index ranges of the points whose beams (`point_beam`, indices into
+/// `beams`, in order of ascending angle) lie in `window` = `(low, high)` \[rad\] modulo `2 pi`;
+/// with the whole range when the window repeats more often than a scan can span.
 pub(super) fn for_beams_in_window(
-    beams_rad: &[f64],
+    (point_beam, beams): (&[u32], &[BeamGeometry]),
     (low, high): (f64, f64),
     mut visit: impl FnMut(std::ops::Range<usize>),
 ) {
-    let (Some(&first), Some(&last)) = (beams_rad.first(), beams_rad.last()) else {
+    let rad = |k: &u32| beams.get(*k as usize).map_or(f64::NAN, |b| b.rad);
+    let (Some(first), Some(last)) = (point_beam.first().map(rad), point_beam.last().map(rad)) else {
         return;
     };
     let turn = 2.0 * PI;
     let (lowest, highest) = (((first - high) / turn).ceil(), ((last - low) / turn).floor());
     let few_turns = highest - lowest <= 8.0;
     if !few_turns {
-        visit(0..beams_rad.len());
+        visit(0..point_beam.len());
         return;
     }
     let mut shift = lowest;
     while shift <= highest {
         let (lo, hi) = (low + shift * turn, high + shift * turn);
-        let start = beams_rad.partition_point(|b| *b < lo);
-        let end = beams_rad.partition_point(|b| *b <= hi);
+        let start = point_beam.partition_point(|k| rad(k) < lo);
+        let end = point_beam.partition_point(|k| rad(k) <= hi);
         visit(start..end);
         shift += 1.0;
     }
 }
 
 /// A wall crossing the ray of a return at `range` \[m\] (from the sensor, `t = 1` at the return)
-/// at a ray parameter below this lies more than `margin` before the return; `None` for a range no
-/// longer than `margin`, which the see-through test does not count.
+/// at a ray parameter below this lies more than `margin` before the return; 0 for a range no
+/// longer than `margin`, which the see-through test does not count: a limit of 0 blocks nothing,
+/// as a crossing counts only at a ray parameter above 0 (and [`RayConstants::may_hit`] screens
+/// every pair out below a limit of 0). With no branch, a scan's limits are computed several to a
+/// vector instruction.
 #[inline(always)]
-pub(super) fn see_through_limit(range: f64, margin: f64) -> Option<f64> {
-    if range <= margin {
-        None
-    } else {
-        Some(1.0 - margin / range)
-    }
+pub(super) fn see_through_limit(range: f64, margin: f64) -> f64 {
+    let limit = 1.0 - margin / range;
+    if range <= margin { 0.0 } else { limit }
 }
 
 impl ScanMatcher {
@@ -134,10 +136,14 @@ impl ScanMatcher {
         let trig = pose.z.sin_cos();
         let origin = pose.xy() + rotate(trig, &self.sensor_xy_in_robot);
         self.rays.clear();
-        for (p, beam) in self.points_in_robot.iter().zip(&self.point_rays) {
-            let ray = pose.xy() + rotate(trig, p) - origin;
-            self.rays.push((ray, see_through_limit(beam.range_m, margin)));
-        }
+        self.rays.extend(
+            self.points_in_robot
+                .iter()
+                .map(|p| pose.xy() + rotate(trig, p) - origin),
+        );
+        self.ray_limits.clear();
+        self.ray_limits
+            .extend(self.point_range_m.iter().map(|r| see_through_limit(*r, margin)));
         // A ray is `R (p - s)` with `p = s + r dir`: its length is the return's range `r`, to
         // the rounding of the coordinates it was computed from, which the pads cover many times.
         let rounding =
@@ -163,9 +169,11 @@ impl ScanMatcher {
         let Self {
             segments,
             rays,
+            ray_limits,
             blocked,
             ray_constants,
-            point_beam_rad,
+            point_beam,
+            beams,
             ..
         } = self;
         blocked.clear();
@@ -179,13 +187,14 @@ impl ScanMatcher {
             };
             let segment = Segment::new(s.start, s.end);
             let mut test = |range: std::ops::Range<usize>, only_short: bool| {
-                let (Some(rays), Some(blocked)) = (rays.get(range.clone()), blocked.get_mut(range)) else {
+                let (Some(rays), Some(limits), Some(blocked)) = (
+                    rays.get(range.clone()),
+                    ray_limits.get(range.clone()),
+                    blocked.get_mut(range),
+                ) else {
                     return;
                 };
-                for ((ray, limit), blocked) in rays.iter().zip(blocked) {
-                    let Some(limit) = *limit else {
-                        continue;
-                    };
+                for ((ray, &limit), blocked) in rays.iter().zip(limits).zip(blocked) {
                     if *blocked || (only_short && ray.norm_squared() >= near_sq) {
                         continue;
                     }
@@ -195,7 +204,7 @@ impl ScanMatcher {
             };
             match c.beam_window(frame_rad).filter(|_| screen_by_angle) {
                 Some(window) => {
-                    for_beams_in_window(point_beam_rad, window, |range| test(range, false));
+                    for_beams_in_window((point_beam, beams), window, |range| test(range, false));
                     if shortest < RayConstants::NEAR_M {
                         // Rays too short for their angle to be trusted: tried outside the window.
                         test(0..rays.len(), true);

@@ -103,7 +103,7 @@ fn pair(config: ScanMatchConfig, walls: &[Segment]) -> (ScanMatcher, ScanMatcher
 }
 
 /// `Debug` prints every float in its shortest round-trip form, so equal text is equal bits.
-fn same<T: std::fmt::Debug>(a: &T, b: &T) -> Result<(), TestCaseError> {
+fn same<T: std::fmt::Debug + ?Sized>(a: &T, b: &T) -> Result<(), TestCaseError> {
     let (a, b) = (format!("{a:?}"), format!("{b:?}"));
     prop_assert_eq!(a, b);
     Ok(())
@@ -260,8 +260,9 @@ proptest! {
         fast.collect_points(&scan);
         reference.collect_points(&scan);
         same(&fast.points_in_robot, &reference.points_in_robot)?;
-        same(&fast.point_beam_rad, &reference.point_beam_rad)?;
-        same(&fast.point_rays, &reference.point_rays)?;
+        same(&fast.point_range_m, &reference.point_range_m)?;
+        same(&fast.point_beam, &reference.point_beam)?;
+        same(&fast.beams[..scan.ranges_m.len()], &reference.beams[..])?;
         let pose = case.truth + Vector3::new(pose_offset.0, pose_offset.1, pose_offset.2);
         same(&fast.associate(&pose, gate_m, record), &reference.associate(&pose, gate_m, record))?;
         same(&fast.association, &reference.association)?;

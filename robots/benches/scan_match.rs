@@ -151,6 +151,26 @@ fn bench_scan_match_room(c: &mut Criterion) {
 /// 0.2 deg apart, matched in turn by one matcher, so each match follows the previous scan's
 /// instead of repeating one scan (the matcher keeps what its searches found from scan to scan).
 fn bench_scan_match_room_moving(c: &mut Criterion) {
+    let offset = Vector3::new(0.008, -0.006, 0.3f64.to_radians());
+    let cov = Matrix3::from_diagonal(&Vector3::new(1e-4, 1e-4, 0.3f64.to_radians().powi(2)));
+    bench_room_path(c, "scan_match_near_667_beams_room_moving", &offset, &cov);
+}
+
+/// The moving robot's scans with the robot EKF's prediction as rt_square_lrf's closed loop
+/// hands it over (its standard deviations there, read off `mrl run worlds/rt_square_lrf.toml`:
+/// about 1.2 mm, 0.8 mm and 0.25 deg; its errors about 0.5 mm and 0.05 deg). The first gate is
+/// then the final one, so every pass records its contacts for the covariance, as in the closed
+/// loop, where a match is about 2.4 passes.
+fn bench_scan_match_room_closed_loop(c: &mut Criterion) {
+    let offset = Vector3::new(0.0005, -0.0004, 0.05f64.to_radians());
+    let sd = Vector3::new(0.0012, 0.0008, 0.25f64.to_radians());
+    let cov = Matrix3::from_diagonal(&sd.component_mul(&sd));
+    bench_room_path(c, "scan_match_near_667_beams_room_closed_loop", &offset, &cov);
+}
+
+/// Benches `name`: the room's scans from 20 poses 2 cm and 0.2 deg apart, matched in turn by one
+/// matcher, each seeded `offset` from its truth with covariance `cov`.
+fn bench_room_path(c: &mut Criterion, name: &str, offset: &Vector3<f64>, cov: &Matrix3<f64>) {
     let walls = room();
     let step = Vector3::new(0.02, 0.005, 0.2f64.to_radians());
     let poses: Vec<Vector3<f64>> = (0..20)
@@ -160,18 +180,16 @@ fn bench_scan_match_room_moving(c: &mut Criterion) {
     let Ok(mut matcher) = ScanMatcher::new(ScanMatchConfig::default(), &walls) else {
         return;
     };
-    let offset = Vector3::new(0.008, -0.006, 0.3f64.to_radians());
-    let cov = Matrix3::from_diagonal(&Vector3::new(1e-4, 1e-4, 0.3f64.to_radians().powi(2)));
     for (pose, ranges) in poses.iter().zip(&scans) {
-        let check = matcher.match_scan_near(&lrf_scan(ranges), &(pose + offset), &cov);
+        let check = matcher.match_scan_near(&lrf_scan(ranges), &(pose + offset), cov);
         assert!(check.is_ok(), "the benched match must succeed: {check:?}");
     }
     let mut k = 0;
-    c.bench_function("scan_match_near_667_beams_room_moving", |b| {
+    c.bench_function(name, |b| {
         b.iter(|| {
             k = (k + 1) % poses.len();
             let scan = lrf_scan(&scans[k]);
-            black_box(matcher.match_scan_near(black_box(&scan), &(poses[k] + offset), &cov))
+            black_box(matcher.match_scan_near(black_box(&scan), &(poses[k] + offset), cov))
         })
     });
 }
@@ -180,6 +198,7 @@ criterion_group!(
     benches,
     bench_scan_match,
     bench_scan_match_room,
-    bench_scan_match_room_moving
+    bench_scan_match_room_moving,
+    bench_scan_match_room_closed_loop
 );
 criterion_main!(benches);

@@ -123,14 +123,62 @@ pub(super) struct InlierContact {
     gradient: Vector2<f64>,
 }
 
+/// What a recording pass keeps of its inliers for [`ScanMatcher::noise_sums`], in the order it
+/// adds them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum Recorded {
+    /// An inlier added on its own.
+    One(InlierContact),
+    /// The points `first..end` of a run ([`Pass::add_run`]) on segment `segment`, between its
+    /// ends: the inliers among them have their weights in [`Association::run_w`], the others 0.
+    Run { segment: u32, first: u32, end: u32 },
+}
+
 /// The association of one pass with its Huber weights, held fixed while Gauss-Newton iterates on
 /// it: per segment the [`Moments`] of its points between the ends, and the points beyond an end;
-/// with `record`, every inlier's contact too, for [`ScanMatcher::noise_sums`].
+/// with `record`, what [`ScanMatcher::noise_sums`] needs of every inlier ([`Recorded`]).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub(super) struct Association {
     moments: Vec<Moments>,
     ends: Vec<EndContact>,
-    contacts: Vec<InlierContact>,
+    contacts: Vec<Recorded>,
+    /// Per point, the Huber weight of a run's inlier (0 for a run's outlier); other entries are
+    /// stale.
+    run_w: Vec<f64>,
+}
+
+impl Association {
+    /// Tests only: the inliers' contacts in the order the pass added them, a run's expanded with
+    /// the gradient every point of it has, its segment's normal.
+    #[cfg(test)]
+    pub(super) fn contacts(&self, segments: &[PreparedSegment]) -> Vec<InlierContact> {
+        let mut out = Vec::new();
+        for recorded in &self.contacts {
+            match *recorded {
+                Recorded::One(c) => out.push(c),
+                Recorded::Run { segment, first, end } => {
+                    let normal = segments[segment as usize].normal;
+                    for point in first as usize..end as usize {
+                        let w = self.run_w[point];
+                        if w != 0.0 {
+                            out.push(InlierContact {
+                                point,
+                                w,
+                                gradient: normal,
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// Tests only: the moments and the points beyond an end.
+    #[cfg(test)]
+    pub(super) fn sums(&self) -> (&[Moments], &[EndContact]) {
+        (&self.moments, &self.ends)
+    }
 }
 
 /// [`ScanMatcher::match_from_gate`] associates the points afresh once the pose has moved, at the
@@ -223,10 +271,11 @@ pub(super) struct Running {
 }
 
 impl Pass {
-    /// An empty pass over `segments` segments, reusing `association`'s buffers, and its sums.
+    /// An empty pass over `segments` segments and `points` points, reusing `association`'s
+    /// buffers, and its sums.
     pub(super) fn start(
         mut association: Association,
-        segments: usize,
+        (segments, points): (usize, usize),
         huber_k: f64,
         record: bool,
     ) -> (Self, Running) {
@@ -234,6 +283,9 @@ impl Pass {
         association.moments.resize(segments, Moments::default());
         association.ends.clear();
         association.contacts.clear();
+        if record && association.run_w.len() < points {
+            association.run_w.resize(points, 0.0);
+        }
         let running = Running {
             out: Normal::zeros(),
             run_segment: usize::MAX,
@@ -273,11 +325,11 @@ impl Pass {
             (Some(_), None) => {}
         }
         if self.record {
-            self.association.contacts.push(InlierContact {
+            self.association.contacts.push(Recorded::One(InlierContact {
                 point: i,
                 w,
                 gradient: contact.gradient,
-            });
+            }));
         }
     }
 
@@ -327,15 +379,25 @@ impl Pass {
                 }
                 let w = weigh(&mut running.out, self.huber_k, line);
                 add_between(&mut self.association, running, id, w, p);
-                if self.record {
-                    self.association.contacts.push(InlierContact {
-                        point: j,
-                        w,
-                        gradient: s.normal,
-                    });
+                if self.record
+                    && let Some(run_w) = self.association.run_w.get_mut(j)
+                {
+                    *run_w = w;
                 }
+            } else if self.record
+                && let Some(run_w) = self.association.run_w.get_mut(j)
+            {
+                *run_w = 0.0;
             }
             j += 1;
+        }
+        if self.record && j > start {
+            let index = |k: usize| u32::try_from(k).unwrap_or(u32::MAX);
+            self.association.contacts.push(Recorded::Run {
+                segment: settled,
+                first: index(start),
+                end: index(j),
+            });
         }
         j
     }
@@ -394,7 +456,7 @@ impl ScanMatcher {
         let mut records = std::mem::take(&mut self.records);
         let (mut pass, mut running) = Pass::start(
             std::mem::take(&mut self.association),
-            self.segments.len(),
+            (self.segments.len(), self.points_in_robot.len()),
             self.config.huber_k_m,
             record,
         );
@@ -487,19 +549,17 @@ impl ScanMatcher {
         // The upper triangle of `sum w^2 c^2 J J^T`, row by row.
         let mut upper = [0.0; 6];
         let mut sum_w_c2 = 0.0;
-        for c in &self.association.contacts {
+        let mut add = |point: usize, w: f64, u: &Vector2<f64>, u_r: &Vector2<f64>| {
             let beam = self
                 .point_beam
-                .get(c.point)
+                .get(point)
                 .and_then(|&k| self.beams.get(k as usize));
-            let (Some(p), Some(beam)) = (self.points_in_robot.get(c.point), beam) else {
-                continue;
+            let (Some(p), Some(beam)) = (self.points_in_robot.get(point), beam) else {
+                return;
             };
             // In the robot frame: the gradient `R^T u`, the beam's unit direction; the residual
             // moves by cos(incidence) per metre of range error along the beam. `J = [u, u x R p]`
             // with `u x R p = R^T u x p`.
-            let (u, w) = (c.gradient, c.w);
-            let u_r = Vector2::new(cos * u.x + sin * u.y, -sin * u.x + cos * u.y);
             let c2 = u_r.dot(&beam.dir).powi(2);
             let j3 = u_r.y * p.x - u_r.x * p.y;
             let a = w * w * c2;
@@ -511,6 +571,26 @@ impl ScanMatcher {
             upper[4] += ay * j3;
             upper[5] += a3 * j3;
             sum_w_c2 += w * c2;
+        };
+        let to_robot = |u: &Vector2<f64>| Vector2::new(cos * u.x + sin * u.y, -sin * u.x + cos * u.y);
+        let run_w = &self.association.run_w;
+        for recorded in &self.association.contacts {
+            match *recorded {
+                Recorded::One(c) => add(c.point, c.w, &c.gradient, &to_robot(&c.gradient)),
+                Recorded::Run { segment, first, end } => {
+                    let Some(s) = self.segments.get(segment as usize) else {
+                        continue;
+                    };
+                    // Every inlier of a run has the gradient `s.normal`.
+                    let u_r = to_robot(&s.normal);
+                    let (first, end) = (first as usize, end as usize);
+                    for (point, &w) in run_w.iter().enumerate().take(end).skip(first) {
+                        if w != 0.0 {
+                            add(point, w, &s.normal, &u_r);
+                        }
+                    }
+                }
+            }
         }
         let [xx, xy, x3, yy, y3, z3] = upper;
         NoiseSums {

@@ -137,7 +137,7 @@ impl ScanMatcher {
         let gate_sq = gate * gate;
         let (mut pass, mut running) = Pass::start(
             std::mem::take(association),
-            self.segments.len(),
+            (self.segments.len(), self.points_in_robot.len()),
             self.config.huber_k_m,
             record,
         );

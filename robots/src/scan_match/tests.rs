@@ -265,13 +265,21 @@ proptest! {
         same(&fast.beams[..scan.ranges_m.len()], &reference.beams[..])?;
         let pose = case.truth + Vector3::new(pose_offset.0, pose_offset.1, pose_offset.2);
         same(&fast.associate(&pose, gate_m, record), &reference.associate(&pose, gate_m, record))?;
-        same(&fast.association, &reference.association)?;
+        same(&fast.association.sums(), &reference.association.sums())?;
+        same(
+            &fast.association.contacts(&fast.segments),
+            &reference.association.contacts(&reference.segments),
+        )?;
         same(&fast.noise_sums(&pose), &reference.noise_sums(&pose))?;
         // A pass that reuses the first one's picks where they must hold.
         let nearby = pose + Vector3::new(nudge.0, nudge.1, nudge.2);
         let gate_m = gate_m * shrink;
         same(&fast.associate(&nearby, gate_m, record), &reference.associate(&nearby, gate_m, record))?;
-        same(&fast.association, &reference.association)?;
+        same(&fast.association.sums(), &reference.association.sums())?;
+        same(
+            &fast.association.contacts(&fast.segments),
+            &reference.association.contacts(&reference.segments),
+        )?;
         prop_assert_eq!(
             fast.count_see_through(&pose, gate_m),
             reference.count_see_through(&pose, gate_m)
